@@ -1,0 +1,341 @@
+"""Typed configuration for every knob, TOML loading, `--set` overrides and validation."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from auvsim.errors import ConfigError
+
+
+def knob(
+    default: Any,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    choices: tuple[Any, ...] | None = None,
+    doc: str = "",
+) -> Any:
+    """A config field with its accepted range (inclusive) or choices, checked by `validate`."""
+    meta = {"lo": lo, "hi": hi, "choices": choices, "doc": doc}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda d=default: type(d)(d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass
+class RouteConfig:
+    """Which cable route to use: a reference path (1-5) or a user route file."""
+
+    path: int = knob(3, lo=1, hi=5, doc="reference path number of Tables I/II")
+    file: str = knob("", doc="custom route file (CSV x,y[,z] / lon,lat[,depth] or GeoJSON); overrides path")
+    burial_intervals_m: list = knob([], doc="custom route: buried [start, end] along-distance pairs in metres")
+    depth_m: float = knob(775.0, lo=0.0, hi=11000.0, doc="custom route: water depth at the seafloor")
+    initial_uncertainty_m: float = knob(
+        0.0, lo=0.0, hi=2000.0, doc="custom route: 3-sigma prior half-width; 0 = 10 % of depth"
+    )
+    seed: int = knob(0, lo=0, doc="seed of the procedural reference geometry")
+    bend_radius_m: float = knob(1.5, lo=0.1, hi=1000.0, doc="minimum bend radius of the cable")
+    sample_spacing_m: float = knob(0.1, lo=0.01, hi=1.0, doc="ground-truth polyline spacing along the cable")
+
+
+@dataclass
+class DisplacementConfig:
+    """How the prior map is displaced from the truth (paper section III)."""
+
+    level: str = knob("high", choices=("low", "medium", "high"), doc="30 / 60 / 90 % of the initial uncertainty")
+    trial: int = knob(0, lo=0, doc="trial index; with the run seed it draws side, rotation and shape")
+    rotation_end_offset_frac: float = knob(
+        0.05, lo=0.0, hi=1.0, doc="max lateral offset the rotation adds at the route ends, fraction of the uncertainty"
+    )
+    shape_error_frac: float = knob(
+        0.03, lo=0.0, hi=1.0, doc="std of the along-varying lateral offset, fraction of the uncertainty"
+    )
+    shape_error_max_m: float = knob(1.0, lo=0.0, hi=1000.0, doc="cap on that std in metres")
+    shape_wavelength_min_m: float = knob(50.0, lo=1.0, hi=10000.0, doc="shortest wavelength of the shape error")
+    shape_wavelength_max_m: float = knob(100.0, lo=1.0, hi=10000.0, doc="longest wavelength of the shape error")
+    node_spacing_m: float = knob(1.0, lo=0.05, hi=50.0, doc="prior map point spacing")
+
+
+@dataclass
+class VehicleConfig:
+    """The AUV: model file, navigation sensors and guidance set points."""
+
+    model: str = knob("models/auv.json", doc="vehicle parameter file (its MJCF lies beside it)")
+    speed_mps: float = knob(0.25, lo=0.01, hi=3.0, doc="inspection speed through the water")
+    altitude_m: float = knob(1.5, lo=0.3, hi=20.0, doc="altitude set point above the seabed")
+    current_enu_mps: list = knob([0.0, 0.0, 0.0], doc="constant ocean current (east, north, up)")
+    current_variation_mps: float = knob(0.0, lo=0.0, hi=2.0, doc="std of the slow random current variation")
+    nav_drift_frac: float = knob(0.005, lo=0.0, hi=0.1, doc="1-sigma horizontal drift per distance travelled")
+    start_sigma_m: float = knob(0.5, lo=0.0, hi=1000.0, doc="1-sigma of the start position")
+    usbl_interval_s: float = knob(0.0, lo=0.0, hi=3600.0, doc="USBL fix interval; 0 disables")
+
+
+@dataclass
+class CameraConfig:
+    """The downward camera."""
+
+    width_px: int = knob(640, lo=16, hi=4096)
+    height_px: int = knob(480, lo=16, hi=4096)
+    fovy_deg: float = knob(46.0, lo=1.0, hi=170.0, doc="vertical field of view")
+    fovx_deg: float = knob(60.0, lo=1.0, hi=170.0, doc="horizontal field of view")
+    rate_hz: float = knob(1.0, lo=0.01, hi=60.0)
+    znear_m: float = knob(0.05, lo=0.001, hi=10.0, doc="absolute near clip distance")
+    zfar_m: float = knob(30.0, lo=0.1, hi=10000.0, doc="absolute far clip distance")
+
+
+@dataclass
+class WaterConfig:
+    """Underwater image formation."""
+
+    jerlov: str = knob(
+        "auto",
+        choices=("auto", "I", "IA", "IB", "II", "III", "1C", "3C", "5C", "7C", "9C"),
+        doc="water type; auto = oceanic II for deep routes, coastal 5C for shallow",
+    )
+    marine_snow: bool = knob(False)
+    seed: int = knob(0, lo=0)
+
+
+@dataclass
+class DetectorConfig:
+    """Which detector feeds the mapper."""
+
+    kind: str = knob("oracle", choices=("oracle", "opencv"))
+    min_confidence: float = knob(0.5, lo=0.0, hi=1.0)
+    pixel_sigma_px: float = knob(2.0, lo=0.0, hi=100.0, doc="pixel error of a detected line")
+    temporal_gating: bool = knob(False)
+
+
+@dataclass
+class MapperConfig:
+    """GraphSLAM cable mapper."""
+
+    node_spacing_m: float = knob(1.0, lo=0.05, hi=50.0)
+    robust_loss: str = knob("huber", choices=("none", "huber", "cauchy"))
+    robust_k: float = knob(2.0, lo=0.1, hi=100.0, doc="robust kernel width in sigmas")
+    submerged_weight_npm: float = knob(8.0, lo=0.01, hi=10000.0, doc="cable submerged weight per metre")
+    friction_coeff: float = knob(0.6, lo=0.01, hi=10.0, doc="seabed lateral friction coefficient")
+    lay_tension_n: float = knob(2000.0, lo=0.0, hi=1e7, doc="residual lay tension")
+    detection_sigma_m: float = knob(0.05, lo=0.0, hi=100.0, doc="1-sigma of a detection on the seabed")
+
+
+@dataclass
+class PlannerConfig:
+    """Search and tracking planner."""
+
+    kind: str = knob("paper", choices=("paper", "improved"))
+    max_search_angle_deg: float = knob(70.0, lo=1.0, hi=89.0)
+    angle_full_at_sigma_m: float = knob(
+        2.0, lo=0.01, hi=1000.0, doc="3-sigma bound at which delta_alpha reaches the maximum"
+    )
+    min_search_angle_deg: float = knob(10.0, lo=0.0, hi=89.0)
+
+
+@dataclass
+class RunConfig:
+    """Mission execution."""
+
+    seed: int = knob(0, lo=0)
+    time_limit_s: float = knob(0.0, lo=0.0, hi=1e7, doc="0 = derived from the route length")
+    physics_dt_s: float = knob(0.01, lo=1e-4, hi=0.1)
+    control_hz: float = knob(10.0, lo=0.1, hi=1000.0)
+    nav_hz: float = knob(10.0, lo=0.1, hi=1000.0)
+    out_dir: str = knob("runs", doc="parent folder of run folders")
+    video: bool = knob(False)
+
+
+@dataclass
+class Config:
+    """Every knob of a mission, by section."""
+
+    route: RouteConfig = field(default_factory=RouteConfig)
+    displacement: DisplacementConfig = field(default_factory=DisplacementConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    water: WaterConfig = field(default_factory=WaterConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    mapper: MapperConfig = field(default_factory=MapperConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _hint(name: str, options: list[str]) -> str:
+    close = difflib.get_close_matches(name, options, n=1, cutoff=0.5)
+    return f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(sorted(options))})"
+
+
+def _field_type(cls: type, name: str) -> Any:
+    return typing.get_type_hints(cls)[name]
+
+
+def _coerce(path: str, value: Any, typ: Any) -> Any:
+    """Convert `value` to `typ` or raise a one-line ConfigError naming the field."""
+    origin = typing.get_origin(typ)
+    if origin in (types.UnionType, typing.Union):
+        typ = next(t for t in typing.get_args(typ) if t is not type(None))
+    if typ is bool:
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(f"{path} = {value!r}: expected true or false")
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(f"{path} = {value!r}: expected an integer")
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path} = {value!r}: expected a number")
+        return float(value)
+    if typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path} = {value!r}: expected a string")
+        return value
+    if typ is list:
+        if not isinstance(value, list):
+            raise ConfigError(f"{path} = {value!r}: expected a list, e.g. [1.0, 2.0]")
+        return value
+    return value
+
+
+def _check_range(path: str, value: Any, meta: Any) -> None:
+    lo, hi, choices = meta.get("lo"), meta.get("hi"), meta.get("choices")
+    if choices is not None and value not in choices:
+        raise ConfigError(f"{path} = {value!r}: expected one of {', '.join(map(str, choices))}")
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if value != value:  # NaN
+            raise ConfigError(f"{path} = nan: expected a number")
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            lo_s = "-inf" if lo is None else f"{lo:g}"
+            hi_s = "inf" if hi is None else f"{hi:g}"
+            raise ConfigError(f"{path} = {value!r}: accepted range is [{lo_s}, {hi_s}]")
+
+
+def _cross_checks(cfg: Config) -> None:
+    d = cfg.displacement
+    if d.shape_wavelength_min_m > d.shape_wavelength_max_m:
+        raise ConfigError(
+            f"displacement.shape_wavelength_min_m = {d.shape_wavelength_min_m!r}: must not exceed "
+            f"displacement.shape_wavelength_max_m = {d.shape_wavelength_max_m!r}"
+        )
+    cur = cfg.vehicle.current_enu_mps
+    if len(cur) != 3 or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in cur):
+        raise ConfigError(f"vehicle.current_enu_mps = {cur!r}: expected three numbers [east, north, up]")
+    for i, iv in enumerate(cfg.route.burial_intervals_m):
+        ok = isinstance(iv, list) and len(iv) == 2 and all(isinstance(v, (int, float)) for v in iv)
+        if not ok or iv[0] >= iv[1] or iv[0] < 0:
+            raise ConfigError(
+                f"route.burial_intervals_m[{i}] = {iv!r}: expected [start_m, end_m] with 0 <= start < end"
+            )
+    if cfg.planner.min_search_angle_deg > cfg.planner.max_search_angle_deg:
+        raise ConfigError(
+            f"planner.min_search_angle_deg = {cfg.planner.min_search_angle_deg!r}: must not exceed "
+            f"planner.max_search_angle_deg = {cfg.planner.max_search_angle_deg!r}"
+        )
+
+
+def validate(cfg: Config) -> Config:
+    """Check every field's type and range; raise one ConfigError for the first problem."""
+    for sec in dataclasses.fields(cfg):
+        section = getattr(cfg, sec.name)
+        for f in dataclasses.fields(section):
+            path = f"{sec.name}.{f.name}"
+            value = _coerce(path, getattr(section, f.name), _field_type(type(section), f.name))
+            _check_range(path, value, f.metadata)
+            setattr(section, f.name, value)
+    _cross_checks(cfg)
+    return cfg
+
+
+def apply_dict(cfg: Config, data: dict[str, Any], source: str = "config") -> Config:
+    """Overlay a nested {section: {key: value}} dict, rejecting unknown keys with a hint."""
+    sections = {f.name: f for f in dataclasses.fields(cfg)}
+    for sec_name, values in data.items():
+        if sec_name not in sections:
+            raise ConfigError(f"{source}: unknown section '{sec_name}'{_hint(sec_name, list(sections))}")
+        if not isinstance(values, dict):
+            raise ConfigError(f"{source}: '{sec_name}' must be a table of keys, got {values!r}")
+        section = getattr(cfg, sec_name)
+        names = [f.name for f in dataclasses.fields(section)]
+        for key, value in values.items():
+            if key not in names:
+                raise ConfigError(f"{source}: unknown key '{sec_name}.{key}'{_hint(key, names)}")
+            typ = _field_type(type(section), key)
+            setattr(section, key, _coerce(f"{sec_name}.{key}", value, typ))
+    return cfg
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """Parse `section.key=value`; the value is read as TOML, falling back to a bare string."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected section.key=value, e.g. planner.max_search_angle_deg=60")
+    key, raw = text.split("=", 1)
+    parts = key.strip().split(".")
+    if len(parts) != 2 or not all(parts):
+        raise ConfigError(f"--set {text!r}: expected section.key=value, e.g. planner.max_search_angle_deg=60")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return parts[0], parts[1], value
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
+    """Defaults, then a TOML file, then `section.key=value` overrides; validated."""
+    cfg = Config()
+    if path:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"--config {str(p)!r}: file not found")
+        try:
+            data = tomllib.loads(p.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"--config {str(p)!r}: not valid TOML ({exc})") from None
+        apply_dict(cfg, data, source=str(p))
+    for text in overrides or []:
+        sec, key, value = parse_override(text)
+        apply_dict(cfg, {sec: {key: value}}, source="--set")
+    return validate(cfg)
+
+
+def config_hash(cfg: Config, exclude: tuple[str, ...] = ("run.out_dir", "run.video")) -> str:
+    """Stable short hash of the config (for run keys and caches)."""
+    import hashlib
+    import json
+
+    d = cfg.to_dict()
+    for item in exclude:
+        sec, key = item.split(".")
+        d[sec].pop(key, None)
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def to_toml(cfg: Config) -> str:
+    """Serialise the config as TOML (the run folder keeps the config it ran with)."""
+    lines: list[str] = []
+    for sec, values in cfg.to_dict().items():
+        lines.append(f"[{sec}]")
+        for key, value in values.items():
+            lines.append(f"{key} = {_toml_value(value)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)

@@ -1,0 +1,215 @@
+"""Custom route import: CSV (x,y[,z] local metres or lon,lat[,depth] WGS84) and GeoJSON LineString."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.errors import RouteError
+from auvsim.routes import Route, arc_length, resample_polyline
+from auvsim.seabed import Seabed
+
+WGS84_A_M = 6378137.0
+WGS84_F = 1.0 / 298.257223563
+_WGS84_CRS = {
+    "urn:ogc:def:crs:OGC:1.3:CRS84",
+    "urn:ogc:def:crs:OGC::CRS84",
+    "urn:ogc:def:crs:EPSG::4326",
+    "EPSG:4326",
+    "CRS84",
+}
+
+
+def geodetic_to_enu(
+    lon_deg: np.ndarray, lat_deg: np.ndarray, h_m: np.ndarray, ref: tuple[float, float, float]
+) -> np.ndarray:
+    """WGS84 geodetic -> local east-north-up tangent plane at `ref` (lon, lat, h), metres."""
+
+    def ecef(lon: np.ndarray, lat: np.ndarray, h: np.ndarray) -> np.ndarray:
+        lon, lat = np.radians(lon), np.radians(lat)
+        e2 = WGS84_F * (2 - WGS84_F)
+        n = WGS84_A_M / np.sqrt(1 - e2 * np.sin(lat) ** 2)
+        return np.stack(
+            [
+                (n + h) * np.cos(lat) * np.cos(lon),
+                (n + h) * np.cos(lat) * np.sin(lon),
+                (n * (1 - e2) + h) * np.sin(lat),
+            ],
+            axis=-1,
+        )
+
+    p = ecef(np.asarray(lon_deg, float), np.asarray(lat_deg, float), np.asarray(h_m, float))
+    p0 = ecef(np.array(ref[0]), np.array(ref[1]), np.array(ref[2]))
+    lon0, lat0 = np.radians(ref[0]), np.radians(ref[1])
+    r = np.array(
+        [
+            [-np.sin(lon0), np.cos(lon0), 0.0],
+            [-np.sin(lat0) * np.cos(lon0), -np.sin(lat0) * np.sin(lon0), np.cos(lat0)],
+            [np.cos(lat0) * np.cos(lon0), np.cos(lat0) * np.sin(lon0), np.sin(lat0)],
+        ]
+    )
+    return (p - p0) @ r.T
+
+
+def _read_csv(path: Path) -> tuple[np.ndarray, str]:
+    text = path.read_text(errors="replace")
+    rows = [r for r in csv.reader(line for line in text.splitlines() if line.strip() and not line.startswith("#"))]
+    if not rows:
+        raise RouteError(f"{path}: empty route file; expected a header x,y[,z] or lon,lat[,depth] and >= 2 rows")
+    header = [h.strip().lower() for h in rows[0]]
+    kinds = {("x", "y"): "local", ("x", "y", "z"): "local", ("lon", "lat"): "wgs84", ("lon", "lat", "depth"): "wgs84"}
+    kind = kinds.get(tuple(header))
+    if kind is None:
+        raise RouteError(
+            f"{path}: columns {','.join(header)!s} not understood; expected x,y[,z] (local metres) "
+            "or lon,lat[,depth] (WGS84 degrees)"
+        )
+    data = []
+    for i, r in enumerate(rows[1:], start=2):
+        if len(r) != len(header):
+            raise RouteError(f"{path}: line {i} has {len(r)} values, expected {len(header)} ({','.join(header)})")
+        try:
+            data.append([float(v) for v in r])
+        except ValueError:
+            raise RouteError(f"{path}: line {i} = {','.join(r)!r}: not numbers") from None
+    return np.array(data, float).reshape(-1, len(header)), kind
+
+
+def _read_geojson(path: Path) -> tuple[np.ndarray, str]:
+    try:
+        doc = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RouteError(f"{path}: not valid JSON ({exc.__class__.__name__})") from None
+    crs = (doc.get("crs") or {}).get("properties", {}).get("name") if isinstance(doc, dict) else None
+    if crs is not None and crs not in _WGS84_CRS:
+        raise RouteError(f"{path}: crs {crs!r} not supported; expected WGS84 (CRS84 / EPSG:4326) longitude, latitude")
+    geom = doc
+    if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
+        feats = doc.get("features") or []
+        if len(feats) != 1:
+            raise RouteError(f"{path}: FeatureCollection with {len(feats)} features; expected exactly one LineString")
+        geom = feats[0]
+    if isinstance(geom, dict) and geom.get("type") == "Feature":
+        geom = geom.get("geometry")
+    if not isinstance(geom, dict) or geom.get("type") != "LineString":
+        kind = geom.get("type") if isinstance(geom, dict) else type(geom).__name__
+        raise RouteError(f"{path}: geometry type {kind!r}; expected a LineString")
+    coords = geom.get("coordinates") or []
+    try:
+        arr = np.array([[float(v) for v in c[:3]] + [0.0] * (3 - len(c[:3])) for c in coords], float).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise RouteError(f"{path}: coordinates must be [lon, lat(, elevation)] numbers") from None
+    # GeoJSON's third coordinate is elevation (up); a depth is its negative.
+    arr[:, 2] = -arr[:, 2]
+    return arr, "wgs84"
+
+
+def _check_polyline(path: Path, xy: np.ndarray) -> None:
+    if len(xy) < 2:
+        raise RouteError(f"{path}: {len(xy)} point(s); a route needs at least 2")
+    if not np.all(np.isfinite(xy)):
+        row = int(np.argwhere(~np.isfinite(xy))[0, 0])
+        raise RouteError(f"{path}: point {row} is not finite (NaN or inf)")
+    step = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    if np.any(step < 1e-6):
+        i = int(np.argmax(step < 1e-6))
+        raise RouteError(f"{path}: points {i} and {i + 1} are duplicates; remove repeated points")
+    # A route that loops back on itself breaks along-axis correspondence (paper II-A).
+    n = len(xy)
+    a, b = xy[:-1], xy[1:]
+    for i in range(n - 1):
+        j = np.arange(i + 2, n - 1)
+        if len(j) == 0:
+            continue
+        if _segments_cross(a[i], b[i], a[j], b[j]).any():
+            k = int(j[_segments_cross(a[i], b[i], a[j], b[j])][0])
+            raise RouteError(
+                f"{path}: the route crosses itself (segment {i} meets segment {k}); "
+                "split it into sections that do not loop back"
+            )
+    from auvsim.cable_frame import CableFrame
+
+    along = CableFrame.from_points(xy).to_cable(xy)[:, 0]
+    back = np.maximum.accumulate(along) - along
+    if back.max() > max(2.0, 0.02 * (along.max() - along.min())):
+        raise RouteError(
+            f"{path}: the route turns back along its main axis by {back.max():.1f} m; "
+            "along-axis correspondence needs a route that does not loop back: split it into sections"
+        )
+
+
+def _segments_cross(p1: np.ndarray, p2: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    def orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+        return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0])
+
+    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+    return (d1 * d2 < 0) & (d3 * d4 < 0)
+
+
+def load_route_file(
+    file: str | Path,
+    *,
+    burial_intervals_m: list | None = None,
+    depth_m: float = 775.0,
+    initial_uncertainty_m: float = 77.5,
+    spacing_m: float = 0.1,
+    seed: int = 0,
+) -> Route:
+    """Load a user route; z from the file is ignored in favour of the seabed model when absent."""
+    path = Path(file)
+    if not path.is_file():
+        raise RouteError(f"route.file = {str(path)!r}: file not found")
+    suffix = path.suffix.lower()
+    if suffix in (".geojson", ".json"):
+        raw, kind = _read_geojson(path)
+    elif suffix in (".csv", ".txt"):
+        raw, kind = _read_csv(path)
+    else:
+        raise RouteError(f"route.file = {str(path)!r}: unknown format {suffix!r}; expected .csv or .geojson")
+    if not np.all(np.isfinite(raw)):
+        row = int(np.argwhere(~np.isfinite(raw))[0, 0])
+        raise RouteError(f"{path}: point {row} is not finite (NaN or inf)")
+    if kind == "wgs84":
+        if len(raw) and (np.abs(raw[:, 1]).max() > 90 or np.abs(raw[:, 0]).max() > 180):
+            raise RouteError(
+                f"{path}: longitude/latitude out of range; expected degrees (lon in [-180, 180], lat in [-90, 90])"
+            )
+        if len(raw) >= 1:
+            depth = raw[:, 2] if raw.shape[1] > 2 else np.zeros(len(raw))
+            ref = (float(raw[0, 0]), float(raw[0, 1]), 0.0)
+            xyz = geodetic_to_enu(raw[:, 0], raw[:, 1], np.zeros(len(raw)), ref)
+            xyz[:, 2] = -depth
+        else:
+            xyz = raw
+    else:
+        xyz = raw
+    xy = xyz[:, :2]
+    _check_polyline(path, xy)
+    xy = xy - xy.mean(axis=0)  # local frame centred on the route keeps numbers small
+    has_z = raw.shape[1] > 2 and np.ptp(xyz[:, 2]) > 0
+    seabed = Seabed(seed=seed, relief_amplitude_m=0.0 if has_z else 0.4)
+    fine = resample_polyline(np.column_stack([xy, xyz[:, 2] - xyz[:, 2].mean()]) if has_z else xy, spacing_m * 0.999)
+    z = fine[:, 2] if has_z else seabed.height_m(fine[:, 0], fine[:, 1])
+    pts = np.column_stack([fine[:, :2], z])
+    length = float(arc_length(pts[:, :2])[-1])
+    buried = np.array(burial_intervals_m or [], float).reshape(-1, 2)
+    if len(buried) and buried.max() > length + 1e-6:
+        raise RouteError(
+            f"route.burial_intervals_m: interval ends at {buried.max():.1f} m, past the route length {length:.1f} m"
+        )
+    order = np.argsort(buried[:, 0])
+    buried = buried[order]
+    if len(buried) > 1 and np.any(buried[1:, 0] < buried[:-1, 1]):
+        raise RouteError("route.burial_intervals_m: intervals overlap; give disjoint [start, end] ranges")
+    return Route(
+        name=path.stem,
+        points_enu_m=pts,
+        buried_intervals_m=buried,
+        depth_m=float(depth_m),
+        initial_uncertainty_m=float(initial_uncertainty_m),
+        seabed=seabed,
+    )
