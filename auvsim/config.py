@@ -64,6 +64,18 @@ class DisplacementConfig:
 
 
 @dataclass
+class SceneConfig:
+    """Seafloor scene: terrain and cable meshes."""
+
+    cable_diameter_m: float = knob(0.025, lo=0.005, hi=0.5, doc="cable outer diameter")
+    cable_rgba: list = knob([0.08, 0.08, 0.09, 1.0], doc="cable colour (dark deep-sea cable by default)")
+    chunk_length_m: float = knob(10.0, lo=1.0, hi=100.0, doc="cable mesh chunk length (one geom each)")
+    transition_length_m: float = knob(1.0, lo=0.0, hi=20.0, doc="partly buried zone at each end of a buried section")
+    terrain_margin_m: float = knob(10.0, lo=0.0, hi=500.0, doc="terrain margin beyond the search area")
+    seed: int = knob(0, lo=0, doc="terrain and texture seed")
+
+
+@dataclass
 class VehicleConfig:
     """The AUV: model file, navigation sensors and guidance set points."""
 
@@ -136,6 +148,7 @@ class PlannerConfig:
         2.0, lo=0.01, hi=1000.0, doc="3-sigma bound at which delta_alpha reaches the maximum"
     )
     min_search_angle_deg: float = knob(10.0, lo=0.0, hi=89.0)
+    return_pass: bool = knob(False, doc="after the far end, return along the posterior to observe missed sections")
 
 
 @dataclass
@@ -157,6 +170,7 @@ class Config:
 
     route: RouteConfig = field(default_factory=RouteConfig)
     displacement: DisplacementConfig = field(default_factory=DisplacementConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     water: WaterConfig = field(default_factory=WaterConfig)
