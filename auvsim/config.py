@@ -100,6 +100,8 @@ class CameraConfig:
     rate_hz: float = knob(1.0, lo=0.01, hi=60.0)
     znear_m: float = knob(0.05, lo=0.001, hi=10.0, doc="absolute near clip distance")
     zfar_m: float = knob(30.0, lo=0.1, hi=10000.0, doc="absolute far clip distance")
+    msaa_samples: int = knob(0, lo=0, hi=16, doc="off-screen multisampling (0: fastest; the optics blur anyway)")
+    segmentation: bool = knob(True, doc="also render the segmentation (labels); off saves one pass per frame")
 
 
 @dataclass
@@ -113,6 +115,16 @@ class WaterConfig:
     )
     marine_snow: bool = knob(False)
     seed: int = knob(0, lo=0)
+    marine_snow_per_frame: float = knob(30.0, lo=0.0, hi=10000.0, doc="mean lit particles per frame")
+    backscatter_gain: float = knob(1.0, lo=0.0, hi=100.0, doc="scale of the veiling light B_inf")
+    backscatter_beta_ratio: float = knob(1.0, lo=0.01, hi=100.0, doc="beta_B / beta_D")
+    exposure: float = knob(0.85, lo=0.01, hi=100.0, doc="green level of a white seafloor at the exposure altitude")
+    exposure_altitude_m: float = knob(0.0, lo=0.0, hi=100.0, doc="altitude the fixed exposure is set for; 0 = vehicle.altitude_m")
+    vignetting: bool = knob(True, doc="cos^4 lens falloff")
+    blur_sigma_px: float = knob(0.7, lo=0.0, hi=20.0, doc="optical blur (Gaussian sigma)")
+    shot_noise_e_per_dn: float = knob(40.0, lo=0.0, hi=1e6, doc="electrons per digital number (0: no shot noise)")
+    read_noise_dn: float = knob(1.5, lo=0.0, hi=100.0, doc="read noise std in digital numbers")
+    grid_step_px: int = knob(4, lo=1, hi=64, doc="pixel step of the grid the smooth terms are evaluated on")
 
 
 @dataclass
@@ -140,15 +152,25 @@ class MapperConfig:
 
 @dataclass
 class PlannerConfig:
-    """Search and tracking planner."""
+    """Search and tracking planner; every constant the paper leaves open is a named knob here."""
 
     kind: str = knob("paper", choices=("paper", "improved"))
-    max_search_angle_deg: float = knob(70.0, lo=1.0, hi=89.0)
-    angle_full_at_sigma_m: float = knob(
-        2.0, lo=0.01, hi=1000.0, doc="3-sigma bound at which delta_alpha reaches the maximum"
+    max_search_angle_deg: float = knob(70.0, lo=1.0, hi=89.0, doc="cap on delta_alpha (paper: 70 deg)")
+    min_search_angle_deg: float = knob(10.0, lo=0.0, hi=89.0, doc="floor on delta_alpha")
+    full_angle_bound_m: float = knob(
+        2.0, lo=0.01, hi=1000.0, doc="3-sigma bound at which delta_alpha reaches the cap (linear below it)"
     )
-    min_search_angle_deg: float = knob(10.0, lo=0.0, hi=89.0)
+    leg_end_tolerance_m: float = knob(0.3, lo=0.0, hi=50.0, doc="a leg ends this close to its boundary point")
+    outside_margin_m: float = knob(1.0, lo=0.0, hi=100.0, doc="how far past the bound counts as outside it")
+    track_lookahead_m: float = knob(4.0, lo=0.5, hi=50.0, doc="tracking target distance ahead along the detected line")
+    track_hold_frames: int = knob(2, lo=0, hi=100, doc="frames without detection before tracking hands over to search")
+    end_margin_m: float = knob(2.0, lo=0.0, hi=100.0, doc="mission ends this far past the prior's far end (along)")
     return_pass: bool = knob(False, doc="after the far end, return along the posterior to observe missed sections")
+    # improved planner only
+    weave_sigma_factor: float = knob(1.0, lo=0.1, hi=3.0, doc="improved: narrow weave half-width in relative sigmas")
+    widen_after_m: float = knob(25.0, lo=1.0, hi=1000.0, doc="improved: along distance without detection before widening to the full bound")
+    backtrack_min_gap_m: float = knob(1.5, lo=0.0, hi=100.0, doc="improved: re-find this far past the frontier triggers a backtrack")
+    extrapolate_m: float = knob(15.0, lo=0.0, hi=500.0, doc="improved: along distance over which the local slope is extrapolated")
 
 
 @dataclass

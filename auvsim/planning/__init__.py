@@ -1,0 +1,12 @@
+"""Search and tracking planners."""
+
+from auvsim.planning.zigzag import (
+    ImprovedPlanner,
+    PaperPlanner,
+    PlanCommand,
+    make_planner,
+    search_angle_rad,
+    search_bearing_rad,
+)
+
+__all__ = ["ImprovedPlanner", "PaperPlanner", "PlanCommand", "make_planner", "search_angle_rad", "search_bearing_rad"]

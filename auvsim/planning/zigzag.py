@@ -1,0 +1,310 @@
+"""Map-guided zig-zag search and cable tracking (paper section II-C), and our improved variant.
+
+Both planners work in the prior's cable frame (along a, normal n) and see only estimates: the
+navigation estimate, the mapper's posterior and the detector's output. Each call to `step`
+(once per camera frame) returns a line for the vehicle's LOS guidance to follow.
+
+Paper planner, with the constants the paper leaves open named in `PlannerConfig`:
+- search bearing `alpha = sign * delta_alpha + cable_bearing` (eqs. 1-2), the cable bearing
+  taken from the posterior mean between the stations either side of the vehicle;
+- `delta_alpha = clip(max_angle * bound / full_angle_bound_m, min_angle, max_angle)`: linear in the
+  local 3-sigma bound up to the cap (the scale is the most sensitive choice: a cap reached only at
+  77.5 m made a prototype's path-3 efficiency fall from ~89 % to ~50 %);
+- `sign` is negative when the vehicle is above the posterior mean (positive normal) and positive
+  below it, so each leg runs to the opposite boundary; a leg ends when the vehicle crosses that
+  boundary or comes within `leg_end_tolerance_m` of the leg's end point;
+- outside the bound (by more than `outside_margin_m`) the target is the nearest posterior-mean
+  point not behind the vehicle;
+- while detected, track: follow the detected line `track_lookahead_m` ahead in the positive along
+  direction; after `track_hold_frames` frames without detection, search from the updated posterior.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auvsim.cable_frame import CableFrame
+from auvsim.config import PlannerConfig
+from auvsim.types import Detection, NavEstimate, Posterior
+
+SEARCH, TRACK, RETURN, BACKTRACK, RETURN_PASS, DONE = "search", "track", "return", "backtrack", "return_pass", "done"
+
+
+@dataclass(frozen=True)
+class PlanCommand:
+    """A line for the guidance to follow (ENU metres), the planner mode, and whether the mission ended."""
+
+    start_xy_enu_m: np.ndarray
+    end_xy_enu_m: np.ndarray
+    mode: str
+    done: bool = False
+    end_status: str = ""
+    info: dict = field(default_factory=dict)
+
+
+class PosteriorView:
+    """Interpolation helpers over a `Posterior` on its along-axis stations."""
+
+    def __init__(self, post: Posterior) -> None:
+        self.a = post.along_m
+        self.n = post.normal_mean_m
+        self.b = post.bound_3sigma_m
+
+    def mean(self, a: np.ndarray | float) -> np.ndarray | float:
+        return np.interp(a, self.a, self.n)
+
+    def bound(self, a: np.ndarray | float) -> np.ndarray | float:
+        return np.interp(a, self.a, self.b)
+
+    def bearing(self, a: float) -> float:
+        """Cable bearing in the cable frame between the stations either side of `a` (eq. 2)."""
+        i = int(np.clip(np.searchsorted(self.a, a, side="right") - 1, 0, len(self.a) - 2))
+        return float(np.arctan2(self.n[i + 1] - self.n[i], self.a[i + 1] - self.a[i]))
+
+
+def search_angle_rad(bound_m: float, cfg: PlannerConfig) -> float:
+    """delta_alpha: linear in the local 3-sigma bound, clipped to [min, max] search angle."""
+    hi = np.radians(cfg.max_search_angle_deg)
+    lo = np.radians(cfg.min_search_angle_deg)
+    return float(np.clip(hi * bound_m / cfg.full_angle_bound_m, lo, hi))
+
+
+def search_bearing_rad(sign: float, bound_m: float, cable_bearing_rad: float, cfg: PlannerConfig) -> float:
+    """Eqs. (1)-(2): alpha = sign * delta_alpha + cable bearing (cable frame)."""
+    return sign * search_angle_rad(bound_m, cfg) + cable_bearing_rad
+
+
+def leg_end(
+    start_an: np.ndarray,
+    heading_rad: float,
+    sign: float,
+    centre: callable,
+    half_width: callable,
+    max_len_m: float = 400.0,
+    step_m: float = 0.1,
+) -> np.ndarray:
+    """March along the ray until it crosses the boundary `centre(a) + sign * half_width(a)`."""
+    s = np.arange(step_m, max_len_m, step_m)
+    a = start_an[0] + s * np.cos(heading_rad)
+    n = start_an[1] + s * np.sin(heading_rad)
+    beyond = sign * (n - (centre(a) + sign * half_width(a))) >= 0
+    k = int(np.argmax(beyond)) if beyond.any() else len(s) - 1
+    return np.array([a[k], n[k]])
+
+
+def detected_line_cable(det: Detection, frame: CableFrame, fallback_bearing_rad: float) -> tuple[np.ndarray, float]:
+    """A point on the detected cable and its bearing in the cable frame, oriented along +a."""
+    pts = frame.to_cable(det.observation.points_enu_m)
+    centre = pts.mean(axis=0)
+    d = det.observation.direction_enu
+    if d is not None:
+        bearing = float(frame.heading_to_cable(np.arctan2(d[1], d[0])))
+    elif len(pts) >= 2 and np.ptp(pts, axis=0).max() > 0.2:
+        _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+        bearing = float(np.arctan2(vt[0][1], vt[0][0]))
+    else:
+        bearing = fallback_bearing_rad
+    if np.cos(bearing) < 0:
+        bearing = float(np.arctan2(-np.sin(bearing), -np.cos(bearing)))
+    return centre, bearing
+
+
+class PaperPlanner:
+    """The paper's planner: zig-zag within the posterior 3-sigma bound, track while detected."""
+
+    def __init__(self, cfg: PlannerConfig, frame: CableFrame, along_end_m: float, along_start_m: float) -> None:
+        self.cfg = cfg
+        self.frame = frame
+        self.along_end_m = along_end_m + cfg.end_margin_m
+        self.along_start_m = along_start_m
+        self.mode = SEARCH
+        self.sign = 0.0
+        self.leg: tuple[np.ndarray, np.ndarray] | None = None  # (start_an, end_an)
+        self.lost_frames = 0
+        self.track_line: tuple[np.ndarray, np.ndarray] | None = None
+        self.returning_pass = False
+
+    # --- helpers in the cable frame -------------------------------------------------------
+    def _cmd(self, start_an: np.ndarray, end_an: np.ndarray, mode: str, **info) -> PlanCommand:
+        w = self.frame.to_world(np.vstack([start_an, end_an]))
+        return PlanCommand(w[0], w[1], mode, info=info)
+
+    def _centre_and_width(self, view: PosteriorView, nav_an: np.ndarray):
+        return view.mean, view.bound
+
+    def _track_target(self, det: Detection, view: PosteriorView, nav_an: np.ndarray, direction: float) -> PlanCommand:
+        point, bearing = detected_line_cable(det, self.frame, view.bearing(nav_an[0]))
+        if direction < 0:
+            bearing = float(np.arctan2(-np.sin(bearing), -np.cos(bearing)))
+        u = np.array([np.cos(bearing), np.sin(bearing)])
+        # Start the line level with the vehicle so LOS pulls it onto the cable, not back along it.
+        start = point + u * float(np.dot(nav_an - point, u))
+        end = start + u * self.cfg.track_lookahead_m
+        self.track_line = (start, end)
+        return self._cmd(start, end, BACKTRACK if direction < 0 else TRACK, bearing_rad=bearing)
+
+    def _search(self, view: PosteriorView, nav_an: np.ndarray, direction: float = 1.0) -> PlanCommand:
+        centre, width = self._centre_and_width(view, nav_an)
+        a_v, n_v = nav_an
+        c, b = float(centre(a_v)), float(width(a_v))
+        if abs(n_v - c) > b + self.cfg.outside_margin_m:
+            self.leg = None
+            ahead = view.a >= a_v if direction > 0 else view.a <= a_v
+            cand_a = view.a[ahead] if ahead.any() else view.a
+            cand = np.column_stack([cand_a, centre(cand_a)])
+            target = cand[int(np.argmin(np.linalg.norm(cand - nav_an, axis=1)))]
+            return self._cmd(nav_an, target, RETURN)
+        if self.leg is not None:
+            start, end = self.leg
+            leg_sign = self.sign
+            boundary = float(centre(a_v)) + leg_sign * float(width(a_v))
+            crossed = leg_sign * (n_v - boundary) >= 0
+            passed = direction * (a_v - end[0]) >= 0
+            if not (crossed or passed or np.linalg.norm(nav_an - end) < self.cfg.leg_end_tolerance_m):
+                return self._cmd(start, end, SEARCH, sign=leg_sign)
+        self.sign = -1.0 if n_v > c else 1.0
+        bearing = view.bearing(a_v)
+        if direction < 0:
+            bearing = float(np.arctan2(-np.sin(bearing), -np.cos(bearing)))
+        # Moving in -along mirrors the geometry: the same sign must still head to the other side.
+        heading = search_bearing_rad(self.sign * direction, b, bearing, self.cfg)
+        end = leg_end(nav_an, heading, self.sign, centre, width)
+        self.leg = (nav_an.copy(), end)
+        return self._cmd(nav_an, end, SEARCH, sign=self.sign, heading_rad=heading)
+
+    # --- the state machine ------------------------------------------------------------------
+    def step(self, nav: NavEstimate, posterior: Posterior, detection: Detection | None) -> PlanCommand:
+        view = PosteriorView(posterior)
+        nav_an = self.frame.to_cable(nav.position_enu_m[:2])
+        if self.returning_pass:
+            return self._return_pass(view, nav_an, detection)
+        if nav_an[0] >= self.along_end_m:
+            if self.cfg.return_pass:
+                self.returning_pass = True
+                self.mode = RETURN_PASS
+                self.leg = None
+                return self._return_pass(view, nav_an, detection)
+            return self._done(nav_an, "reached_end")
+        return self._forward(view, nav_an, detection)
+
+    def _done(self, nav_an: np.ndarray, status: str) -> PlanCommand:
+        self.mode = DONE
+        cmd = self._cmd(nav_an, nav_an + [1.0, 0.0], DONE)
+        return PlanCommand(cmd.start_xy_enu_m, cmd.end_xy_enu_m, DONE, True, status)
+
+    def _forward(self, view: PosteriorView, nav_an: np.ndarray, det: Detection | None) -> PlanCommand:
+        if det is not None:
+            self.mode, self.lost_frames, self.leg = TRACK, 0, None
+            return self._track_target(det, view, nav_an, +1.0)
+        if self.mode == TRACK:
+            self.lost_frames += 1
+            if self.lost_frames <= self.cfg.track_hold_frames and self.track_line is not None:
+                return self._cmd(*self.track_line, TRACK, holding=True)
+            self.mode = SEARCH
+            self.leg = None
+        self.mode = SEARCH
+        return self._search(view, nav_an)
+
+    def _return_pass(self, view: PosteriorView, nav_an: np.ndarray, det: Detection | None) -> PlanCommand:
+        """Future work of the paper: come back along the posterior in reverse, tracking where seen."""
+        if nav_an[0] <= self.along_start_m:
+            return self._done(nav_an, "reached_end_after_return_pass")
+        if det is not None:
+            self.lost_frames = 0
+            cmd = self._track_target(det, view, nav_an, -1.0)
+            return PlanCommand(cmd.start_xy_enu_m, cmd.end_xy_enu_m, RETURN_PASS, info=cmd.info)
+        # Follow the posterior mean backwards; its 3-sigma band is narrow where the cable was seen.
+        a = nav_an[0]
+        target = np.array([a - self.cfg.track_lookahead_m, float(view.mean(a - self.cfg.track_lookahead_m))])
+        start = np.array([a, float(view.mean(a))])
+        return self._cmd(start, target, RETURN_PASS)
+
+
+class ImprovedPlanner(PaperPlanner):
+    """Our planner: the paper's, plus slope extrapolation through gaps, a narrow envelope-following
+    weave, backtracking over cable re-found past the observed frontier, and widening back to the
+    full bound when the envelope's prediction fails.
+    """
+
+    def __init__(self, cfg: PlannerConfig, frame: CableFrame, along_end_m: float, along_start_m: float) -> None:
+        super().__init__(cfg, frame, along_end_m, along_start_m)
+        self.frontier_an: np.ndarray | None = None  # last detected point (cable frame) before the gap
+        self.frontier_bearing = 0.0
+        self.backtrack_to_m: float | None = None
+        self.refind_a_m: float | None = None
+        self.widened = False
+        self.footprint_half_width_m = 0.8
+
+    def _centre_and_width(self, view: PosteriorView, nav_an: np.ndarray):
+        if self.widened or self.frontier_an is None:
+            return view.mean, view.bound
+        fa, fn = self.frontier_an
+        slope = np.tan(self.frontier_bearing)
+        span = self.cfg.extrapolate_m
+
+        def centre(a):
+            a = np.asarray(a, float)
+            ext = fn + slope * np.clip(a - fa, 0.0, span)
+            m, b = view.mean(a), view.bound(a)
+            return np.clip(ext, m - b, m + b)
+
+        def width(a):
+            rel = view.bound(a) / 3.0 * self.cfg.weave_sigma_factor
+            return np.maximum(rel, 0.5 * self.footprint_half_width_m)
+
+        return centre, width
+
+    def _search(self, view: PosteriorView, nav_an: np.ndarray, direction: float = 1.0) -> PlanCommand:
+        if (
+            not self.widened
+            and self.frontier_an is not None
+            and nav_an[0] - self.frontier_an[0] > self.cfg.widen_after_m
+        ):
+            self.widened, self.leg = True, None
+        centre, width = self._centre_and_width(view, nav_an)
+        if not self.widened and float(width(nav_an[0])) <= self.footprint_half_width_m:
+            # The footprint already covers the band: follow the centre line, no weave.
+            a = nav_an[0]
+            end = np.array([a + self.cfg.track_lookahead_m, float(centre(a + self.cfg.track_lookahead_m))])
+            self.leg = None
+            return self._cmd(np.array([a, float(centre(a))]), end, SEARCH, weave=False)
+        return super()._search(view, nav_an, direction)
+
+    def _forward(self, view: PosteriorView, nav_an: np.ndarray, det: Detection | None) -> PlanCommand:
+        if self.mode == BACKTRACK:
+            if det is not None and self.backtrack_to_m is not None and nav_an[0] > self.backtrack_to_m:
+                self.lost_frames = 0
+                return self._track_target(det, view, nav_an, -1.0)
+            self.lost_frames += 1
+            if det is None and self.lost_frames <= self.cfg.track_hold_frames and self.track_line is not None:
+                return self._cmd(*self.track_line, BACKTRACK, holding=True)
+            # Backtrack over: head forward again along the (now well-known) cable.
+            self.mode, self.backtrack_to_m, self.leg = TRACK, None, None
+            self.lost_frames = self.cfg.track_hold_frames  # hand straight to search if nothing seen
+            a = nav_an[0]
+            end = np.array([a + self.cfg.track_lookahead_m, float(view.mean(a + self.cfg.track_lookahead_m))])
+            self.track_line = (np.array([a, float(view.mean(a))]), end)
+            return self._cmd(*self.track_line, TRACK, resumed=True)
+        if det is not None:
+            point, bearing = detected_line_cable(det, self.frame, view.bearing(nav_an[0]))
+            gap = None if self.frontier_an is None else point[0] - self.frontier_an[0]
+            if self.mode != TRACK and gap is not None and gap > self.cfg.backtrack_min_gap_m:
+                # Re-found ahead of the frontier: the stretch since the cable emerged is unseen.
+                self.mode, self.lost_frames, self.leg = BACKTRACK, 0, None
+                self.backtrack_to_m = float(self.frontier_an[0])
+                self.refind_a_m = float(point[0])
+                self.frontier_an, self.frontier_bearing = point, bearing
+                self.widened = False
+                return self._track_target(det, view, nav_an, -1.0)
+            if self.frontier_an is None or point[0] >= self.frontier_an[0]:
+                self.frontier_an, self.frontier_bearing = point, bearing
+            self.widened = False
+        return super()._forward(view, nav_an, det)
+
+
+def make_planner(cfg: PlannerConfig, frame: CableFrame, along_start_m: float, along_end_m: float) -> PaperPlanner:
+    """The planner chosen by `cfg.kind` ('paper' or 'improved')."""
+    cls = ImprovedPlanner if cfg.kind == "improved" else PaperPlanner
+    return cls(cfg, frame, along_end_m=along_end_m, along_start_m=along_start_m)

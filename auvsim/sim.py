@@ -1,0 +1,376 @@
+"""The mission loop: physics, vehicle, camera, detector, mapper and planner at fixed rates."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auvsim.config import Config, to_toml
+from auvsim.errors import ConfigError
+from auvsim.metrics import footprint_intervals, intersect_intervals, observation_efficiency, union_intervals
+from auvsim.planning import PlanCommand, make_planner
+from auvsim.routes import PriorMap, Route, make_prior, route_from_config
+from auvsim.types import Detection, NavEstimate, Posterior, TruthState
+
+
+@dataclass
+class MissionLog:
+    """Everything a mission records; written to the run folder at the end."""
+
+    trajectory: list[tuple] = field(default_factory=list)
+    observations: list[dict] = field(default_factory=list)
+    snapshots: list[dict] = field(default_factory=list)
+    observed_m: list[np.ndarray] = field(default_factory=list)
+    observed_return_m: list[np.ndarray] = field(default_factory=list)
+    first_observation_m: float | None = None
+    first_observation_t_s: float | None = None
+    first_posterior: Posterior | None = None
+    n_detections: int = 0
+    n_true_detections: int = 0
+
+
+TRAJECTORY_COLUMNS = (
+    "t_s,true_x_m,true_y_m,true_z_m,true_yaw_rad,true_altitude_m,est_x_m,est_y_m,est_z_m,est_yaw_rad,"
+    "est_altitude_m,cov_xx_m2,cov_xy_m2,cov_yy_m2,mode,detected"
+)
+
+
+def _rates(cfg: Config) -> int:
+    """Physics steps per camera frame; the camera rate must be a whole multiple of the physics step."""
+    steps = 1.0 / (cfg.camera.rate_hz * cfg.run.physics_dt_s)
+    if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+        raise ConfigError(
+            f"camera.rate_hz = {cfg.camera.rate_hz!r}: the camera period must be a whole multiple of "
+            f"run.physics_dt_s = {cfg.run.physics_dt_s!r}"
+        )
+    return round(steps)
+
+
+def default_time_limit_s(route: Route, cfg: Config) -> float:
+    """Long enough to search the whole route at the steepest zig-zag, with margin."""
+    if cfg.run.time_limit_s > 0:
+        return cfg.run.time_limit_s
+    along = route.along_length_m
+    factor = 2.0 if cfg.planner.return_pass else 1.0
+    return factor * (4.0 * along / cfg.vehicle.speed_mps) + 1800.0
+
+
+class Mission:
+    """One cable search-and-inspection mission, built from a config."""
+
+    def __init__(self, cfg: Config, *, render: bool | None = None) -> None:
+        from auvsim.camera import Intrinsics
+        from auvsim.mapping import CableMapper
+        from auvsim.perception import make_detector
+        from auvsim.scene import build_scene
+        from auvsim.vehicle import VehicleParams, VehicleSim
+
+        self.cfg = cfg
+        self.steps_per_frame = _rates(cfg)
+        self.route: Route = route_from_config(cfg.route)
+        self.prior: PriorMap = make_prior(self.route, cfg.displacement, seed=cfg.run.seed)
+        self.scene = build_scene(self.route, cfg)
+        params = VehicleParams.load(_resolve_model(cfg.vehicle.model))
+        rng_nav = np.random.default_rng([cfg.run.seed, cfg.displacement.trial, 1])
+        self.vehicle = VehicleSim(
+            self.scene.model,
+            self.scene.data,
+            params,
+            cfg.vehicle,
+            cfg.run,
+            rng_nav,
+            prefix="auv/",
+            terrain_height_m=self.scene.terrain_height_m,
+        )
+        self.intrinsics = Intrinsics.from_config(cfg.camera)
+        self.detector = make_detector(cfg, self.route, self.intrinsics, scene=self.scene)
+        needs_images = cfg.detector.kind != "oracle" or cfg.run.video
+        self.render = needs_images if render is None else render
+        self.renderer = None
+        self.mapper = CableMapper(self.prior, cfg.mapper)
+        along = self.prior.frame.to_cable(self.prior.points_enu_m)[:, 0]
+        self.along_start_m, self.along_end_m = float(along.min()), float(along.max())
+        self.planner = make_planner(cfg.planner, self.prior.frame, self.along_start_m, self.along_end_m)
+        self.time_limit_s = default_time_limit_s(self.route, cfg)
+        self.log = MissionLog()
+        # Truth for scoring (the metric reads ground truth only).
+        self._arc_m = self.route.arc_m
+        self._cable_xy = self.route.points_enu_m[:, :2]
+        self._exposed = self.route.exposed_intervals_m
+        self._spacing_m = float(np.median(np.diff(self._arc_m)))
+        self._start()
+
+    def _start(self) -> None:
+        frame = self.prior.frame
+        a0 = self.along_start_m
+        n0 = float(np.interp(a0, *frame.to_cable(self.prior.points_enu_m).T))
+        start_xy = frame.to_world(np.array([a0, n0]))
+        z = (
+            float(self.scene.terrain_height_m(np.array(start_xy[0]), np.array(start_xy[1])))
+            + self.cfg.vehicle.altitude_m
+        )
+        self.vehicle.reset(np.array([start_xy[0], start_xy[1], z]), float(frame.bearing_rad))
+        self.posterior = self.mapper.posterior()
+
+    def _score(self, truth_pose: Any, returning: bool) -> np.ndarray:
+        from auvsim.perception import footprint_quad
+
+        quad = footprint_quad(truth_pose, self.intrinsics)
+        lo, hi = quad.min(axis=0) - 1.0, quad.max(axis=0) + 1.0
+        near = np.all((self._cable_xy >= lo) & (self._cable_xy <= hi), axis=1)
+        if not near.any():
+            return np.zeros((0, 2))
+        idx = np.flatnonzero(near)
+        iv = footprint_intervals(self._arc_m[idx], self._cable_xy[idx], quad, self._spacing_m)
+        seen = intersect_intervals(iv, self._exposed)
+        if len(seen):
+            (self.log.observed_return_m if returning else self.log.observed_m).append(seen)
+        return seen
+
+    def run(self, progress: bool = False, video_path: Path | None = None) -> dict[str, Any]:
+        from auvsim.camera import CameraFrame, camera_pose_from_data, camera_pose_from_nav
+        from auvsim.vehicle import GuidanceTarget
+
+        cfg = self.cfg
+        frame_dt = 1.0 / cfg.camera.rate_hz
+        n_frames = int(np.ceil(self.time_limit_s / frame_dt))
+        wall0 = time.perf_counter()
+        bar = _progress_bar(n_frames, progress)
+        writer = _VideoWriter(video_path, cfg.camera.rate_hz) if video_path else None
+        renderer_ctx = None
+        if self.render:
+            from auvsim.camera import CameraRenderer
+
+            renderer_ctx = CameraRenderer(
+                self.scene.model, cfg.camera, self.scene.camera_name, water=self.scene_water(), seed=cfg.run.seed
+            )
+            self.renderer = renderer_ctx.__enter__()
+        end_status = "time_limit"
+        mode = "search"
+        try:
+            for _ in range(n_frames):
+                self.vehicle.advance(frame_dt)
+                truth: TruthState = self.vehicle.truth()
+                nav: NavEstimate = self.vehicle.nav()
+                true_pose = camera_pose_from_data(
+                    self.scene.model, self.scene.data, self.scene.camera_name, truth.altitude_m
+                )
+                est_pose = camera_pose_from_nav(nav, self.scene.model, self.scene.camera_name)
+                if self.renderer is not None:
+                    cam_frame = self.renderer.render(self.scene.data, truth.t_s, true_pose)
+                else:
+                    cam_frame = CameraFrame(truth.t_s, None, None, None, true_pose)
+                returning = mode == "return_pass"
+                seen = self._score(true_pose, returning)
+                det: Detection | None = self.detector.detect(cam_frame, est_pose, nav)
+                if det is not None:
+                    self.log.n_detections += 1
+                    self.log.n_true_detections += int(len(seen) > 0)
+                    if self.log.first_observation_m is None and len(seen):
+                        # Eq. (3) counts from where the AUV first finds the cable: a true detection.
+                        self.log.first_observation_m = float(seen[:, 0].min())
+                        self.log.first_observation_t_s = truth.t_s
+                    self._record_observation(det)
+                    self.mapper.add_observation(det.observation, nav)
+                # Every frame: the bound relative to the vehicle grows with the drift since each observation.
+                self.posterior = self.mapper.update(nav)
+                if det is not None and self.log.first_posterior is None:
+                    self.log.first_posterior = self.posterior
+                    self.log.snapshots.append(self.mapper.snapshot())
+                cmd: PlanCommand = self.planner.step(nav, self.posterior, det)
+                mode = cmd.mode
+                self._record_pose(truth, nav, mode, det is not None)
+                if writer is not None and cam_frame.rgb is not None:
+                    writer.add(cam_frame.rgb, det, mode)
+                if cmd.done:
+                    end_status = cmd.end_status
+                    break
+                self.vehicle.set_target(
+                    GuidanceTarget(cmd.start_xy_enu_m, cmd.end_xy_enu_m, cfg.vehicle.speed_mps, cfg.vehicle.altitude_m)
+                )
+                if len(self.log.trajectory) % 60 == 0:
+                    self.log.snapshots.append(self.mapper.snapshot())
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if renderer_ctx is not None:
+                renderer_ctx.__exit__(None, None, None)
+            if bar is not None:
+                bar.close()
+            if writer is not None:
+                writer.close()
+        self.log.snapshots.append(self.mapper.snapshot())
+        return self._results(end_status, time.perf_counter() - wall0)
+
+    def scene_water(self) -> Any:
+        from auvsim.camera.water import water_for_route
+
+        return water_for_route(self.cfg.water, self.route.depth_m)
+
+    def _record_observation(self, det: Detection) -> None:
+        obs = det.observation
+        for p, c in zip(obs.points_enu_m, obs.covariances_m2, strict=True):
+            self.log.observations.append(
+                {
+                    "t_s": obs.t_s,
+                    "x_m": float(p[0]),
+                    "y_m": float(p[1]),
+                    "cov_xx_m2": float(c[0, 0]),
+                    "cov_xy_m2": float(c[0, 1]),
+                    "cov_yy_m2": float(c[1, 1]),
+                    "confidence": float(det.confidence),
+                }
+            )
+
+    def _record_pose(self, truth: TruthState, nav: NavEstimate, mode: str, detected: bool) -> None:
+        c = nav.position_cov_m2
+        self.log.trajectory.append(
+            (
+                truth.t_s, *truth.position_enu_m, truth.rpy_rad[2], truth.altitude_m,
+                *nav.position_enu_m, nav.rpy_rad[2], nav.altitude_m, c[0, 0], c[0, 1], c[1, 1], mode, int(detected),
+            )
+        )  # fmt: skip
+
+    def _results(self, end_status: str, wall_s: float) -> dict[str, Any]:
+        observed = union_intervals(np.vstack(self.log.observed_m)) if self.log.observed_m else np.zeros((0, 2))
+        eff = observation_efficiency(observed, self._exposed, self.log.first_observation_m, self.route.length_m)
+        traj = np.array([row[1:3] for row in self.log.trajectory]) if self.log.trajectory else np.zeros((0, 2))
+        distance = float(np.sum(np.linalg.norm(np.diff(traj, axis=0), axis=1))) if len(traj) > 1 else 0.0
+        mission_time = float(self.log.trajectory[-1][0]) if self.log.trajectory else 0.0
+        res: dict[str, Any] = {
+            "observation_efficiency": float(eff),
+            "time_to_first_detection_s": self.log.first_observation_t_s,
+            "distance_m": distance,
+            "n_observations": self.log.n_detections,
+            "n_true_detections": self.log.n_true_detections,
+            "mission_time_s": mission_time,
+            "wall_time_s": float(wall_s),
+            "real_time_factor": float(mission_time / wall_s) if wall_s > 0 else None,
+            "end_status": end_status,
+            "observed_length_m": float(np.sum(np.diff(observed, axis=1))) if len(observed) else 0.0,
+            "route": self.route.name,
+            "displacement": self.cfg.displacement.level,
+            "trial": self.cfg.displacement.trial,
+            "planner": self.cfg.planner.kind,
+            "detector": self.cfg.detector.kind,
+        }
+        if self.cfg.planner.return_pass:
+            both = self.log.observed_m + self.log.observed_return_m
+            all_obs = union_intervals(np.vstack(both)) if both else np.zeros((0, 2))
+            res["return_pass_efficiency"] = float(
+                observation_efficiency(all_obs, self._exposed, self.log.first_observation_m, self.route.length_m)
+            )
+        self.observed_intervals_m = observed
+        return res
+
+    def write(self, out_dir: Path, results: dict[str, Any]) -> None:
+        """Write the run folder: config, results, trajectory, observations, posterior snapshots, figures."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _atomic_write(out_dir / "config.toml", to_toml(self.cfg))
+        traj_rows = [TRAJECTORY_COLUMNS] + [",".join(_csv_cell(v) for v in row) for row in self.log.trajectory]
+        _atomic_write(out_dir / "trajectory.csv", "\n".join(traj_rows) + "\n")
+        obs_cols = ["t_s", "x_m", "y_m", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2", "confidence"]
+        obs_rows = [",".join(obs_cols)] + [",".join(_csv_cell(o[c]) for c in obs_cols) for o in self.log.observations]
+        _atomic_write(out_dir / "observations.csv", "\n".join(obs_rows) + "\n")
+        _atomic_write(out_dir / "posterior_snapshots.jsonl", "".join(json.dumps(s) + "\n" for s in self.log.snapshots))
+        observed = getattr(self, "observed_intervals_m", np.zeros((0, 2)))
+        _atomic_write(out_dir / "observed_intervals.json", json.dumps(observed.tolist()))
+        self.write_figures(out_dir)
+        _atomic_write(out_dir / "results.json", json.dumps(results, indent=2))
+
+    def write_figures(self, out_dir: Path) -> None:
+        """Figs. 7/8 style: track, observations, prior, posterior with 3-sigma band, truth with buried sections."""
+        from auvsim.mapping import plot_posterior
+
+        track = np.array([row[6:8] for row in self.log.trajectory]) if self.log.trajectory else None
+        obs = np.array([[o["x_m"], o["y_m"]] for o in self.log.observations]) if self.log.observations else None
+        buried = self.route.is_buried(self.route.arc_m)
+        truth_xy = self.route.points_enu_m[:, :2]
+        if self.log.first_posterior is not None:
+            t1 = self.log.first_observation_t_s or 0.0
+            n1 = sum(1 for row in self.log.trajectory if row[0] <= t1 + 1e-9)
+            first_obs = (
+                obs[: max(1, sum(1 for o in self.log.observations if o["t_s"] <= t1 + 1e-9))]
+                if obs is not None
+                else None
+            )
+            plot_posterior(
+                out_dir / "fig_first_observation.png", self.prior, self.log.first_posterior, observations=first_obs,
+                truth_xy_enu=truth_xy, auv_track_enu=None if track is None else track[:n1], buried_mask=buried,
+            )  # fmt: skip
+        plot_posterior(
+            out_dir / "fig_last_observation.png", self.prior, self.posterior, observations=obs,
+            truth_xy_enu=truth_xy, auv_track_enu=track, buried_mask=buried,
+        )  # fmt: skip
+
+
+def run_mission(cfg: Config, out_dir: Path | None = None, *, progress: bool = False) -> dict[str, Any]:
+    """Run one mission; with `out_dir`, write the run folder. Returns the results dict."""
+    mission = Mission(cfg)
+    video = (out_dir / "camera.mp4") if (out_dir is not None and cfg.run.video) else None
+    results = mission.run(progress=progress, video_path=video)
+    if out_dir is not None:
+        mission.write(Path(out_dir), results)
+    return results
+
+
+def _resolve_model(model: str) -> Path:
+    p = Path(model)
+    if p.is_file():
+        return p
+    packaged = Path(__file__).resolve().parent.parent / model
+    if packaged.is_file():
+        return packaged
+    raise ConfigError(
+        f"vehicle.model = {model!r}: file not found (expected a vehicle parameter file such as models/auv.json)"
+    )
+
+
+def _csv_cell(v: Any) -> str:
+    if isinstance(v, float | np.floating):
+        return f"{float(v):.6g}"
+    return str(v)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _progress_bar(total: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="frame", desc="mission", dynamic_ncols=True)
+
+
+class _VideoWriter:
+    """MP4 of the camera stream with the detection drawn on it."""
+
+    def __init__(self, path: Path, fps: float) -> None:
+        import imageio.v2 as imageio
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self.writer = imageio.get_writer(str(path), fps=max(fps, 1.0), codec="libx264", quality=6, macro_block_size=8)
+
+    def add(self, rgb: np.ndarray, det: Detection | None, mode: str) -> None:
+        import cv2
+
+        img = np.ascontiguousarray(rgb)
+        if det is not None and det.line_px is not None:
+            p0, p1 = (tuple(int(v) for v in det.line_px[0]), tuple(int(v) for v in det.line_px[1]))
+            cv2.line(img, p0, p1, (255, 40, 40), 2)
+        cv2.putText(img, mode, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1)
+        self.writer.append_data(img)
+
+    def close(self) -> None:
+        self.writer.close()
