@@ -5,7 +5,7 @@ import pytest
 
 from auvsim.cable_frame import CableFrame
 from auvsim.config import PlannerConfig
-from auvsim.planning.zigzag import RETURN, SEARCH, TRACK, BACKTRACK, make_planner, search_angle_rad
+from auvsim.planning.zigzag import BACKTRACK, RETURN, SEARCH, TRACK, make_planner, search_angle_rad
 from auvsim.types import CableObservation, Detection, NavEstimate, Posterior
 
 FRAME = CableFrame((10.0, -5.0), np.radians(30.0))
@@ -105,7 +105,7 @@ def test_improved_backtracks_after_refind_past_frontier():
     for k in range(4):
         planner.step(_nav(1.0 + k, 0.0), post, None)
     cmd = planner.step(_nav(12.0, 0.5), post, _detection(12.0, 0.0))
-    heading, an = _heading_cable(cmd)
+    heading, _an = _heading_cable(cmd)
     assert cmd.mode == BACKTRACK
     assert np.cos(heading) < 0  # heading back towards the frontier
     # Still seeing cable while going back: keep backtracking until past the frontier or lost.
