@@ -52,14 +52,14 @@ def test_grid_file_sweeps_any_key_with_cases(tmp_path):
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
-        ("[sweep]\n\"planner.max_search_angle_deg\" = [200.0]\n", "planner.max_search_angle_deg"),
-        ("[sweep]\n\"planner.bogus\" = [1]\n", "planner.bogus"),
-        ("[sweep]\n\"planner.kind\" = []\n", "non-empty list"),
-        ("trails = 3\n[sweep]\n\"planner.kind\" = [\"paper\"]\n", "trails"),
-        ("name = \"x\"\n", "nothing to sweep"),
+        ('[sweep]\n"planner.max_search_angle_deg" = [200.0]\n', "planner.max_search_angle_deg"),
+        ('[sweep]\n"planner.bogus" = [1]\n', "planner.bogus"),
+        ('[sweep]\n"planner.kind" = []\n', "non-empty list"),
+        ('trails = 3\n[sweep]\n"planner.kind" = ["paper"]\n', "trails"),
+        ('name = "x"\n', "nothing to sweep"),
         ("[sweep\n", "not valid TOML"),
-        ("paths = [7]\n[sweep]\n\"planner.kind\" = [\"paper\"]\n", "paths"),
-        ("[sweep]\n\"planner.kind\" = [\"paper\", \"paper\"]\n", "same config"),
+        ('paths = [7]\n[sweep]\n"planner.kind" = ["paper"]\n', "paths"),
+        ('[sweep]\n"planner.kind" = ["paper", "paper"]\n', "same config"),
     ],
 )
 def test_bad_grid_files_raise_one_line_user_errors(tmp_path, text, needle):

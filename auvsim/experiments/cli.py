@@ -73,6 +73,7 @@ def _exec_args(p: argparse.ArgumentParser) -> None:
         "--workers", type=_workers, metavar="N", help="local processes (default: CPU count; 0: this process)"
     )
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S", help="Dask scheduler connect timeout")
     p.add_argument("--run-fn", default=DEFAULT_RUN_FN, metavar="MODULE:FUNC", help="mission function to call")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-retry-failed", action="store_true", help="keep failed runs failed instead of retrying")
@@ -221,6 +222,7 @@ def _experiment(args: argparse.Namespace, cfg: Config) -> int:
             run_fn=args.run_fn,
             workers=args.workers,
             scheduler=args.scheduler,
+            connect_timeout_s=args.connect_timeout,
             progress=not args.no_progress,
             retry_failed=not args.no_retry_failed,
             manifest=manifest,

@@ -221,6 +221,7 @@ def run_dask(
     *,
     scheduler: str | None = None,
     client: Any = None,
+    connect_timeout_s: float = 10.0,
 ) -> None:
     """Submit every run to a Dask cluster; records are written here, as each run completes.
 
@@ -232,7 +233,7 @@ def run_dask(
 
     own = client is None
     if own:
-        client = connect_dask(str(scheduler))
+        client = connect_dask(str(scheduler), connect_timeout_s)
     token = uuid.uuid4().hex[:8]  # a fresh task key per sweep: Dask would reuse a held result
     by_key: dict[str, dict] = {}
     futures = []
@@ -302,6 +303,7 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     client: Any = None,
+    connect_timeout_s: float = 10.0,
     progress: bool = True,
     retry_failed: bool = True,
     manifest: dict[str, Any] | None = None,
@@ -315,9 +317,12 @@ def run_sweep(
     from tqdm import tqdm
 
     store = ResultStore(out)
-    store.clean_tmp()
     if not callable(run_fn):
         resolve_run_fn(run_fn)  # a bad --run-fn fails here, not once per run
+    own_client = client is None and bool(scheduler)
+    if own_client:
+        client = connect_dask(str(scheduler), connect_timeout_s)  # an unreachable scheduler fails before any work
+    store.clean_tmp()
     if manifest is not None:
         store.write_manifest(manifest)
     todo = []
@@ -331,7 +336,7 @@ def run_sweep(
     n_workers = default_workers() if workers is None else workers
     if n_workers < 0:
         raise UserError(f"--workers {n_workers}: expected 0 (this process) or more")
-    if client is not None or scheduler:
+    if client is not None:
         executor = f"dask {scheduler}" if scheduler else "dask (given client)"
     elif n_workers == 0:
         executor = "in-process"
@@ -357,8 +362,8 @@ def run_sweep(
     try:
         if not todo:
             pass
-        elif client is not None or scheduler:
-            run_dask(todo, out_root, run_fn, on_record, scheduler=scheduler, client=client)
+        elif client is not None:
+            run_dask(todo, out_root, run_fn, on_record, client=client)
         elif n_workers == 0:
             run_in_process(todo, out_root, run_fn, on_record)
         else:
@@ -369,6 +374,8 @@ def run_sweep(
     finally:
         summary.wall_time_s = time.perf_counter() - t0
         bar.close()
+        if own_client:
+            client.close()
     return summary
 
 

@@ -143,13 +143,13 @@ def table3_markdown(
 
 def summary_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One flat row per run: key, status, labels, the main results and the error."""
-    label_keys: list[str] = []
+    label_keys: list[str] = [k for k in GRID_LABELS if any(k in r.get("labels", {}) for r in records)]
     for rec in records:
         for k in rec.get("labels", {}):
             if k not in label_keys:
                 label_keys.append(k)
     rows = []
-    for rec in records:
+    for rec in sorted(records, key=_record_order):
         res = rec.get("results") or {}
         row: dict[str, Any] = {"key": rec["key"], "status": rec.get("status")}
         for k in label_keys:
@@ -160,6 +160,12 @@ def summary_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row["error"] = rec.get("error")
         rows.append(row)
     return rows
+
+
+def _record_order(rec: dict[str, Any]) -> tuple:
+    lab = rec.get("labels", {})
+    lv = LEVELS.index(lab["level"]) if lab.get("level") in LEVELS else -1
+    return (repr(variant_of(lab)), lv, lab.get("path", 0), lab.get("trial", 0), rec["key"])
 
 
 def write_summary_csv(records: list[dict[str, Any]], path: str | Path) -> Path:

@@ -1,0 +1,87 @@
+"""Sweeps: resume, failure records, killed workers, and identical results on every executor."""
+
+import json
+
+import pytest
+from test_experiments_fakes import FAIL_ANGLE_DEG, KILL_ANGLE_DEG, calls
+
+from auvsim.config import Config
+from auvsim.experiments import grid as G
+from auvsim.experiments.executors import WORKER_DIED, run_sweep
+from auvsim.experiments.store import ResultStore
+
+FAKE = "test_experiments_fakes:fake_mission"
+
+
+def _specs(trials=2, paths=(1, 2), levels=("low", "high"), **over):
+    base = Config()
+    for k, v in over.items():
+        sec, key = k.split("__")
+        setattr(getattr(base, sec), key, v)
+    return G.table3_grid(base, trials=trials, paths=list(paths), levels=list(levels))
+
+
+def _results(out):
+    # wall time is the only field allowed to differ between executors
+    return {r["key"]: {k: v for k, v in r["results"].items() if k != "wall_time_s"} for r in ResultStore(out).records()}
+
+
+def test_resume_skips_completed_runs(tmp_path):
+    specs = _specs()
+    s1 = run_sweep(specs, tmp_path, run_fn=FAKE, workers=0, progress=False)
+    assert (s1.ok, s1.failed, s1.skipped) == (8, 0, 0)
+    store = ResultStore(tmp_path)
+    assert all(store.is_done(s.key) for s in specs)
+    assert all(calls(store.run_dir(s.key)) == 1 for s in specs)
+    # lose one result: only that run is repeated
+    store.record_path(specs[3].key).unlink()
+    s2 = run_sweep(specs, tmp_path, run_fn=FAKE, workers=0, progress=False)
+    assert (s2.ok, s2.skipped) == (1, 7)
+    assert [calls(store.run_dir(s.key)) for s in specs] == [1, 1, 1, 2, 1, 1, 1, 1]
+
+
+def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path):
+    good = _specs(paths=(1,), levels=("low",))
+    bad = _specs(paths=(2,), levels=("low",), trials=1, planner__max_search_angle_deg=FAIL_ANGLE_DEG)
+    s = run_sweep(good[:1] + bad + good[1:], tmp_path, run_fn=FAKE, workers=0, progress=False)
+    assert (s.ok, s.failed) == (2, 1)
+    rec = ResultStore(tmp_path).load(bad[0].key)
+    assert rec["status"] == "failed" and rec["results"] is None
+    assert "RuntimeError: synthetic failure" in rec["error"] and "fake_mission" in rec["traceback"]
+    # failed runs are retried by default, kept with retry_failed=False
+    s = run_sweep(good + bad, tmp_path, run_fn=FAKE, workers=0, progress=False, retry_failed=False)
+    assert (s.skipped, s.failed) == (3, 0)
+    s = run_sweep(good + bad, tmp_path, run_fn=FAKE, workers=0, progress=False)
+    assert (s.skipped, s.failed) == (2, 1)
+    assert calls(ResultStore(tmp_path).run_dir(bad[0].key)) == 2
+
+
+def test_killed_worker_loses_no_other_run(tmp_path):
+    good = _specs(paths=(1,), levels=("low", "high"))
+    bad = _specs(paths=(3,), levels=("low",), trials=1, planner__max_search_angle_deg=KILL_ANGLE_DEG)
+    specs = good[:2] + bad + good[2:]
+    s = run_sweep(specs, tmp_path, run_fn=FAKE, workers=2, progress=False)
+    assert (s.ok, s.failed) == (4, 1)
+    store = ResultStore(tmp_path)
+    assert store.load(bad[0].key)["error"] == WORKER_DIED
+    assert all(store.is_done(x.key) for x in good)
+
+
+def test_local_pool_dask_and_in_process_give_identical_results(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    specs = _specs()
+    run_sweep(specs, tmp_path / "serial", run_fn=FAKE, workers=0, progress=False)
+    run_sweep(specs, tmp_path / "pool", run_fn=FAKE, workers=2, progress=False)
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        s = run_sweep(specs, tmp_path / "dask", run_fn=FAKE, client=client, progress=False)
+    assert s.ok == len(specs) and s.executor.startswith("dask")
+    serial = _results(tmp_path / "serial")
+    assert len(serial) == len(specs)
+    assert _results(tmp_path / "pool") == serial
+    assert _results(tmp_path / "dask") == serial
+    # stored as plain JSON, numpy scalars included
+    rec = json.loads(ResultStore(tmp_path / "pool").record_path(specs[0].key).read_text())
+    assert isinstance(rec["results"]["mission_time_s"], float)
