@@ -73,6 +73,26 @@ class SceneConfig:
     transition_length_m: float = knob(1.0, lo=0.0, hi=20.0, doc="partly buried zone at each end of a buried section")
     terrain_margin_m: float = knob(10.0, lo=0.0, hi=500.0, doc="terrain margin beyond the search area")
     seed: int = knob(0, lo=0, doc="terrain and texture seed")
+    cable_ring_segments: int = knob(12, lo=3, hi=64, doc="vertices around the cable tube's circular section")
+    cable_specular: float = knob(0.3, lo=0.0, hi=1.0, doc="cable material specularity")
+    cable_shininess: float = knob(0.3, lo=0.0, hi=1.0, doc="cable material shininess")
+    burial_cover_diameters: float = knob(
+        1.0, lo=1.0, hi=20.0, doc="sediment over the top of a fully buried cable, in cable diameters"
+    )
+    transition_wiggle: float = knob(
+        0.35, lo=0.0, hi=1.0, doc="amplitude of the intermittent exposure in transition zones (0 = smooth ramp)"
+    )
+    terrain_halfwidth_uncertainties: float = knob(
+        2.0, lo=0.5, hi=10.0, doc="terrain half-width either side of the route, in initial uncertainties (+ margin)"
+    )
+    terrain_max_triangles: int = knob(24000, lo=2, hi=5_000_000, doc="triangle budget of the terrain mesh (fps)")
+    terrain_min_spacing_m: float = knob(0.25, lo=0.01, hi=100.0, doc="finest terrain grid spacing")
+    terrain_rgb: list = knob([0.42, 0.39, 0.33], doc="sediment base colour")
+    texture_size_px: int = knob(512, lo=16, hi=4096, doc="sediment texture tile resolution")
+    texture_ripple_periods: int = knob(4, lo=1, hi=64, doc="ripple wavelengths per texture tile")
+    shallow_depth_m: float = knob(200.0, lo=0.0, hi=11000.0, doc="routes shallower than this get downwelling light")
+    ambient_rgb: list = knob([0.05, 0.07, 0.08], doc="downwelling ambient light of shallow routes")
+    cull_radius_m: float = knob(40.0, lo=1.0, hi=10000.0, doc="Scene.cull: hide cable chunks farther than this")
 
 
 @dataclass
@@ -124,7 +144,7 @@ class WaterConfig:
     blur_sigma_px: float = knob(0.7, lo=0.0, hi=20.0, doc="optical blur (Gaussian sigma)")
     shot_noise_e_per_dn: float = knob(40.0, lo=0.0, hi=1e6, doc="electrons per digital number (0: no shot noise)")
     read_noise_dn: float = knob(1.5, lo=0.0, hi=100.0, doc="read noise std in digital numbers")
-    grid_step_px: int = knob(4, lo=1, hi=64, doc="pixel step of the grid the smooth terms are evaluated on")
+    grid_step_px: int = knob(16, lo=1, hi=64, doc="pixel step of the grid the smooth terms are evaluated on")
 
 
 @dataclass
@@ -135,6 +155,19 @@ class DetectorConfig:
     min_confidence: float = knob(0.5, lo=0.0, hi=1.0)
     pixel_sigma_px: float = knob(2.0, lo=0.0, hi=100.0, doc="pixel error of a detected line")
     temporal_gating: bool = knob(False)
+    observation_spacing_m: float = knob(0.25, lo=0.01, hi=10.0, doc="spacing of the seabed points of one detection")
+    oracle_min_visible_m: float = knob(0.05, lo=0.0, hi=10.0, doc="oracle: least exposed cable length in the footprint")
+    image_scale: float = knob(0.5, lo=0.1, hi=1.0, doc="opencv: the image is resampled by this before processing")
+    clahe_clip: float = knob(2.0, lo=0.1, hi=40.0, doc="opencv: CLAHE clip limit")
+    canny_min_high: float = knob(20.0, lo=0.0, hi=1000.0, doc="opencv: floor on the Otsu-derived Canny high threshold")
+    hough_votes: int = knob(25, lo=1, hi=10000, doc="opencv: accumulator votes of a Hough segment")
+    min_line_frac: float = knob(0.2, lo=0.01, hi=1.0, doc="opencv: shortest Hough segment, fraction of the image height")
+    max_pair_angle_deg: float = knob(5.0, lo=0.1, hi=45.0, doc="opencv: the two edges of the cable are this parallel")
+    width_tolerance: float = knob(0.6, lo=0.05, hi=5.0, doc="opencv: accepted edge separation, +/- fraction of the expected width")
+    min_contrast: float = knob(8.0, lo=0.0, hi=255.0, doc="opencv: the cable band is at least this much darker (grey levels)")
+    gate_angle_deg: float = knob(25.0, lo=0.1, hi=90.0, doc="temporal gating: largest heading change between frames")
+    gate_lateral_m: float = knob(0.5, lo=0.01, hi=100.0, doc="temporal gating: largest lateral jump between frames")
+    gate_frames: int = knob(3, lo=1, hi=1000, doc="temporal gating: frames after which an old track no longer gates")
 
 
 @dataclass
@@ -148,6 +181,19 @@ class MapperConfig:
     friction_coeff: float = knob(0.6, lo=0.01, hi=10.0, doc="seabed lateral friction coefficient")
     lay_tension_n: float = knob(2000.0, lo=0.0, hi=1e7, doc="residual lay tension")
     detection_sigma_m: float = knob(0.05, lo=0.0, hi=100.0, doc="1-sigma of a detection on the seabed")
+    heading_error_deg: float = knob(
+        15.0, lo=0.0, hi=60.0, doc="3-sigma angle between the true cable and the map at an observed point"
+    )
+    nav_drift_frac: float = knob(
+        0.005, lo=0.0, hi=0.5, doc="navigation drift 1-sigma per metre travelled (0.005 = 0.5 % of distance)"
+    )
+    shared_offset_frac: float = knob(
+        0.95, lo=0.0, hi=0.999, doc="fraction of the prior variance that is one survey offset shared by all nodes"
+    )
+    relinearize_threshold: float = knob(0.01, lo=1e-6, hi=10.0, doc="ISAM2 relinearisation threshold [m]")
+    prior_correlation_m: float = knob(
+        100.0, lo=1.0, hi=1e5, doc="along-route correlation length of the prior's local (non-shared) error"
+    )
 
 
 @dataclass

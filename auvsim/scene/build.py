@@ -1,0 +1,294 @@
+"""Assemble the seafloor scene with MjSpec: terrain, cable chunks, the attached vehicle, lights and camera."""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from auvsim.config import Config, SceneConfig
+from auvsim.errors import ConfigError, UserError
+from auvsim.routes import Route, make_prior
+from auvsim.scene.cable import CableMeshes, CableProfile, cached_cable_meshes
+from auvsim.scene.terrain import TerrainGrid, build_terrain, ripple_field, ripple_texcoords, sediment_texture
+
+SCENE_VERSION = "seafloor-v1"
+VEHICLE_PREFIX = "auv/"
+HIDDEN_GROUP = 5  # mjvOption shows groups 0-2 by default; Scene.cull moves far chunks here
+CABLE_GROUP = 0
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class Scene:
+    """A compiled seafloor scene and the ground truth needed to label and score it."""
+
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    route: Route
+    terrain: TerrainGrid
+    profile: CableProfile
+    cable_geom_ids: np.ndarray  # (n_chunks,) geom ids, chunk order
+    chunk_arc_m: np.ndarray  # (n_chunks, 2) arc-length range of each chunk
+    texture_rgb: np.ndarray  # (H, W, 3) uint8 sediment tile (export writes it as PNG)
+    cache_hit: bool
+    vehicle_body: str = "auv/auv"
+    camera_name: str = "auv/camera"
+    terrain_geom: str = "terrain"
+    version: str = SCENE_VERSION
+    _chunk_centres_xy: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._chunk_centres_xy = np.array(
+            [
+                self.profile.centre_enu_m[np.searchsorted(self.profile.arc_m, 0.5 * (a + b)), :2]
+                for a, b in self.chunk_arc_m
+            ]
+        ).reshape(-1, 2)
+
+    def terrain_height_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """z of the terrain surface as rendered (ENU metres); outside the terrain the nearest edge."""
+        return self.terrain.height_m(x, y)
+
+    def cable_exposure(self, arc_m: np.ndarray) -> np.ndarray:
+        """Visible fraction of the cable section at each arc length: 1 exposed, 0 fully buried."""
+        return np.interp(np.asarray(arc_m, float), self.profile.arc_m, self.profile.exposure)
+
+    def place_vehicle(self, xy_enu_m: np.ndarray, altitude_m: float, heading_rad: float) -> None:
+        """Put the vehicle's DVL `altitude_m` above the rendered terrain, level, heading ENU yaw; zero velocity."""
+        x, y = float(xy_enu_m[0]), float(xy_enu_m[1])
+        z = float(self.terrain_height_m(x, y)) + altitude_m - float(self.model.site("auv/dvl").pos[2])
+        jnt = self.model.joint("auv/root")
+        q = self.data.qpos[jnt.qposadr[0] : jnt.qposadr[0] + 7]
+        q[:] = [x, y, z, np.cos(heading_rad / 2), 0.0, 0.0, np.sin(heading_rad / 2)]
+        self.data.qvel[jnt.dofadr[0] : jnt.dofadr[0] + 6] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def cull(self, camera_xy_enu_m: np.ndarray, radius_m: float) -> int:
+        """Hide cable chunks whose centre is farther than `radius_m` (plus half a chunk); returns how many show.
+
+        Renders only; physics never sees the cable (contype 0). Call before rendering when the
+        camera moved far; the default (never called) shows every chunk.
+        """
+        half = 0.5 * float(np.max(self.chunk_arc_m[:, 1] - self.chunk_arc_m[:, 0]))
+        dist = np.linalg.norm(self._chunk_centres_xy - np.asarray(camera_xy_enu_m, float)[:2], axis=1)
+        near = dist <= radius_m + half
+        self.model.geom_group[self.cable_geom_ids] = np.where(near, CABLE_GROUP, HIDDEN_GROUP)
+        return int(near.sum())
+
+    def export(self, out_dir: Path) -> Path:
+        """Write scene.xml plus its assets (sediment PNG, binary .msh meshes); loadable by MjModel.from_xml_path."""
+        import cv2
+
+        out = Path(out_dir)
+        (out / "assets").mkdir(parents=True, exist_ok=True)
+        spec = self.spec.copy()
+        spec.modelfiledir = str(out) + "/"
+        cv2.imwrite(str(out / "assets" / "sediment.png"), cv2.cvtColor(self.texture_rgb, cv2.COLOR_RGB2BGR))
+        tex = spec.texture("sediment")
+        tex.data = b""
+        tex.width = tex.height = 0
+        tex.file = "assets/sediment.png"
+        for mesh in spec.meshes:
+            if not len(mesh.uservert):
+                continue
+            rel = f"assets/{mesh.name.replace('/', '_')}.msh"
+            _write_msh(out / rel, mesh)
+            mesh.uservert = []
+            mesh.usernormal = []
+            mesh.usertexcoord = []
+            mesh.userface = []
+            mesh.file = rel
+        xml = out / "scene.xml"
+        xml.write_text(spec.to_xml())
+        return xml
+
+
+def _write_msh(path: Path, mesh: mujoco.MjsMesh) -> None:
+    """MuJoCo's binary .msh: int32 counts (vertex, normal, texcoord, face) then float32 / int32 data."""
+    v = np.asarray(mesh.uservert, np.float32)
+    n = np.asarray(mesh.usernormal, np.float32)
+    t = np.asarray(mesh.usertexcoord, np.float32)
+    f = np.asarray(mesh.userface, np.int32)
+    with open(path, "wb") as fh:
+        fh.write(struct.pack("<4i", len(v) // 3, len(n) // 3, len(t) // 2, len(f) // 3))
+        for arr in (v, n, t, f):
+            fh.write(arr.astype(arr.dtype.newbyteorder("<")).tobytes())
+
+
+def _rgb(name: str, value: list, n: int) -> list[float]:
+    ok = len(value) == n and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in value)
+    if not ok or not all(0.0 <= c <= 1.0 for c in value):
+        raise ConfigError(f"{name} = {value!r}: expected {n} numbers in [0, 1]")
+    return [float(c) for c in value]
+
+
+def vehicle_mjcf(cfg: Config) -> Path:
+    """The vehicle MJCF beside `vehicle.model` (relative paths: working directory, then the repository)."""
+    p = Path(cfg.vehicle.model).with_suffix(".xml")
+    for cand in (p, REPO_ROOT / p) if not p.is_absolute() else (p,):
+        if cand.is_file():
+            return cand
+    raise UserError(f"vehicle.model = {cfg.vehicle.model!r}: vehicle MJCF {str(p)!r} not found beside it")
+
+
+def _add_terrain(spec: mujoco.MjSpec, terrain: TerrainGrid, route: Route, sc: SceneConfig) -> np.ndarray:
+    ripple = ripple_field(route.seabed)
+    tile_m = sc.texture_ripple_periods * ripple.wavelength_m
+    rng = np.random.default_rng([sc.seed, 0x5ED1])
+    img = sediment_texture(
+        ripple, sc.texture_ripple_periods, sc.texture_size_px, rng, tuple(_rgb("scene.terrain_rgb", sc.terrain_rgb, 3))
+    )
+    tex = spec.add_texture(
+        name="sediment", type=mujoco.mjtTexture.mjTEXTURE_2D, width=img.shape[1], height=img.shape[0], nchannel=3
+    )
+    tex.data = img.tobytes()
+    mat = spec.add_material(name="sediment", specular=0.05, shininess=0.05, reflectance=0.0, texuniform=False)
+    mat.texrepeat = [1.0, 1.0]
+    mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = "sediment"
+    verts = terrain.vertices_enu_m()
+    mesh = spec.add_mesh(name="terrain")
+    mesh.uservert = verts.astype(np.float32).ravel()
+    mesh.usernormal = terrain.normals_enu().astype(np.float32).ravel()
+    mesh.usertexcoord = ripple_texcoords(verts[:, :2], ripple, tile_m).astype(np.float32).ravel()
+    mesh.userface = terrain.faces().ravel()
+    mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL  # an open surface has no volume
+    spec.worldbody.add_geom(
+        name="terrain",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="terrain",
+        material="sediment",
+        contype=0,
+        conaffinity=0,
+        group=0,
+    )
+    return img
+
+
+def _add_cable(spec: mujoco.MjSpec, meshes: CableMeshes, sc: SceneConfig) -> list[str]:
+    spec.add_material(
+        name="cable",
+        rgba=_rgb("scene.cable_rgba", sc.cable_rgba, 4),
+        specular=sc.cable_specular,
+        shininess=sc.cable_shininess,
+    )
+    names = []
+    for i, (v, n, f) in enumerate(zip(meshes.vertices, meshes.normals, meshes.faces, strict=True)):
+        name = f"cable_{i:03d}"
+        mesh = spec.add_mesh(name=name)
+        mesh.uservert = v.ravel()
+        mesh.usernormal = n.ravel()
+        mesh.userface = f.ravel()
+        mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+        # contype/conaffinity 0: no collision hull is built and physics never touches the cable.
+        spec.worldbody.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=name,
+            material="cable",
+            contype=0,
+            conaffinity=0,
+            group=CABLE_GROUP,
+        )
+        names.append(name)
+    return names
+
+
+def _add_lights(spec: mujoco.MjSpec, route: Route, sc: SceneConfig) -> None:
+    hl = spec.visual.headlight
+    if route.depth_m < sc.shallow_depth_m:
+        amb = _rgb("scene.ambient_rgb", sc.ambient_rgb, 3)
+        # Dim diffuse daylight from the surface, filtered blue-green; no shadows (llvmpipe cost).
+        spec.worldbody.add_light(
+            name="downwelling",
+            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+            pos=[0.0, 0.0, 50.0],
+            dir=[0.0, 0.0, -1.0],
+            castshadow=False,
+            diffuse=[2.0 * c for c in amb],
+            specular=[0.0, 0.0, 0.0],
+            ambient=[0.0, 0.0, 0.0],
+        )
+        hl.active = 1
+        hl.ambient = amb
+        hl.diffuse = [0.0, 0.0, 0.0]
+        hl.specular = [0.0, 0.0, 0.0]
+    else:
+        # No sunlight at depth: the vehicle's own lamps are the only light.
+        hl.active = 0
+        hl.ambient = hl.diffuse = hl.specular = [0.0, 0.0, 0.0]
+
+
+def _start_pose(route: Route, cfg: Config) -> tuple[np.ndarray, float]:
+    """Above the prior map's first point, heading along it (where a mission would begin its search)."""
+    prior = make_prior(route, cfg.displacement, seed=cfg.run.seed)
+    p = prior.points_enu_m
+    ahead = p[min(len(p) - 1, 5)] - p[0]
+    return p[0], float(np.arctan2(ahead[1], ahead[0]))
+
+
+def build_scene(route: Route, cfg: Config, *, cache_dir: Path | None = Path("cable_meshes")) -> Scene:
+    """Build and compile the scene for `route`; cable meshes come from `cache_dir` when cached (None: no cache)."""
+    sc = cfg.scene
+    terrain = build_terrain(route, sc)
+    meshes, profile, hit = cached_cable_meshes(route, terrain, sc, sc.seed, cache_dir)
+
+    spec = mujoco.MjSpec()
+    spec.modelname = f"auvsim_{route.name}"
+    spec.compiler.degree = False
+    spec.option.timestep = cfg.run.physics_dt_s
+    spec.option.density = 0.0  # hydrodynamics are computed outside MuJoCo (its fluid model has no buoyancy)
+    spec.option.viscosity = 0.0
+    img = _add_terrain(spec, terrain, route, sc)
+    cable_names = _add_cable(spec, meshes, sc)
+    _add_lights(spec, route, sc)
+
+    vehicle = mujoco.MjSpec.from_file(str(vehicle_mjcf(cfg)))
+    # The start pose goes into the attachment frame, so qpos0 (and the exported MJCF) already hold it.
+    start_xy, heading = _start_pose(route, cfg)
+    body_z = float(vehicle.body("auv").pos[2])
+    start_z = (
+        float(terrain.height_m(start_xy[0], start_xy[1])) + cfg.vehicle.altitude_m - float(vehicle.site("dvl").pos[2])
+    )
+    frame = spec.worldbody.add_frame(
+        pos=[float(start_xy[0]), float(start_xy[1]), start_z - body_z],
+        quat=[np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)],
+    )
+    frame.attach_body(vehicle.body("auv"), VEHICLE_PREFIX, "")
+    cam = spec.camera(VEHICLE_PREFIX + "camera")
+    cam.fovy = cfg.camera.fovy_deg
+    cam.resolution = [cfg.camera.width_px, cfg.camera.height_px]
+
+    la, ln = terrain.extent_m
+    # Fixing the extent makes the clip planes absolute: MuJoCo scales znear/zfar by it.
+    extent = 0.5 * float(np.hypot(la, ln))
+    spec.stat.extent = extent
+    spec.stat.center = [*terrain.frame.to_world(np.array([[terrain.a0_m + 0.5 * la, terrain.n0_m + 0.5 * ln]]))[0], 0.0]
+    spec.visual.map.znear = cfg.camera.znear_m / extent
+    spec.visual.map.zfar = cfg.camera.zfar_m / extent
+    spec.visual.global_.offwidth = cfg.camera.width_px
+    spec.visual.global_.offheight = cfg.camera.height_px
+    spec.visual.global_.fovy = cfg.camera.fovy_deg
+    spec.visual.quality.offsamples = 0  # MSAA halves llvmpipe fps; labels want hard edges anyway
+
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    ids = np.array([model.geom(n).id for n in cable_names], dtype=np.int32)
+    scene = Scene(
+        spec=spec,
+        model=model,
+        data=data,
+        route=route,
+        terrain=terrain,
+        profile=profile,
+        cable_geom_ids=ids,
+        chunk_arc_m=meshes.chunk_arc_m,
+        texture_rgb=img,
+        cache_hit=hit,
+    )
+    mujoco.mj_forward(model, data)
+    return scene

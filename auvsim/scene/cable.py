@@ -1,0 +1,271 @@
+"""Cable tube meshes resting on (or sunk into) the rendered terrain, split into chunks, with an on-disk cache."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import warnings
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.config import SceneConfig
+from auvsim.routes import Route
+from auvsim.scene.terrain import TerrainGrid
+
+MESH_VERSION = 1  # bump when the geometry code changes: old cache files then miss
+
+
+class CableCacheWarning(UserWarning):
+    """A cached cable mesh file was unreadable or inconsistent and has been rebuilt."""
+
+
+@dataclass(frozen=True)
+class CableProfile:
+    """Per-sample cable geometry along the route (samples of `route.points_enu_m`)."""
+
+    arc_m: np.ndarray  # (N,)
+    centre_enu_m: np.ndarray  # (N, 3) tube axis
+    surface_z_m: np.ndarray  # (N,) rendered terrain z under the axis
+    exposure: np.ndarray  # (N,) visible fraction of the section height: 1 exposed, 0 under the sediment
+
+
+@dataclass(frozen=True)
+class CableMeshes:
+    """One tube mesh per chunk (world ENU vertices, float32) and the chunk arc ranges."""
+
+    vertices: list[np.ndarray]  # each (V, 3) float32
+    normals: list[np.ndarray]  # each (V, 3) float32
+    faces: list[np.ndarray]  # each (F, 3) int32
+    chunk_arc_m: np.ndarray  # (n_chunks, 2)
+
+
+def _smooth_noise(rng: np.random.Generator, arc_m: np.ndarray, corr_m: float) -> np.ndarray:
+    """Smooth noise in [-1, 1] along the arc (random sinusoids of ~corr_m wavelength)."""
+    lam = rng.uniform(corr_m, 3 * corr_m, 4)
+    ph = rng.uniform(0, 2 * np.pi, 4)
+    s = np.sum(np.sin(2 * np.pi * arc_m[:, None] / lam[None, :] + ph[None, :]), axis=1)
+    return s / 4.0
+
+
+def burial_profile(
+    route: Route, cfg: SceneConfig, rng: np.random.Generator, arc_m: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exposure (0..1) and sink depth of the cable bottom below the surface (m) at each arc.
+
+    Each buried interval [a, b) gets a transition zone of `transition_length_m` centred on a and on
+    b, where the visible fraction ramps 1 -> 0 with intermittent ups and downs; past the zone the
+    cable keeps sinking until `burial_cover_diameters` of sediment lie over its top.
+    """
+    s = route.arc_m if arc_m is None else np.asarray(arc_m, float)
+    d = cfg.cable_diameter_m
+    t = cfg.transition_length_m
+    # Signed distance into the nearest buried interval (positive inside).
+    u = np.full(s.shape, -np.inf)
+    for a, b in route.buried_intervals_m:
+        inside = np.minimum(s - a, b - s)
+        u = np.maximum(u, inside)
+    if t > 0:
+        base = np.clip(0.5 - u / t, 0.0, 1.0)
+    else:
+        base = (u <= 0).astype(float)
+    wig = cfg.transition_wiggle * np.sin(np.pi * base) * _smooth_noise(rng, s, max(0.1, 0.3 * t))
+    exposure = np.clip(base + wig, 0.0, 1.0)
+    exposure = np.where((base <= 0.0) | (base >= 1.0), base, exposure)
+    sink = (1.0 - exposure) * d
+    deep_len = max(0.25 * t, 0.05)
+    extra = np.clip((u - 0.5 * t) / deep_len, 0.0, 1.0) * cfg.burial_cover_diameters * d
+    return exposure, sink + extra
+
+
+def cable_profile(route: Route, terrain: TerrainGrid, cfg: SceneConfig, seed: int) -> CableProfile:
+    """The tube axis: bottom on the rendered terrain where exposed, sunk below it where buried."""
+    rng = np.random.default_rng([seed, 0xCAB7E])
+    xy = route.points_enu_m[:, :2]
+    arc = route.arc_m
+    surf = terrain.height_m(xy[:, 0], xy[:, 1])
+    exposure, sink = burial_profile(route, cfg, rng, arc)
+    r = 0.5 * cfg.cable_diameter_m
+    centre = np.column_stack([xy, surf + r - sink])
+    return CableProfile(arc_m=arc, centre_enu_m=centre, surface_z_m=surf, exposure=exposure)
+
+
+def _ring_frames(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Side and up unit vectors at each axis point (side horizontal, so ring vertex 0 is the bottom)."""
+    tan = np.gradient(centre, axis=0)
+    tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-12)
+    side = np.cross(np.array([0.0, 0.0, 1.0]), tan)
+    side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-12)
+    up = np.cross(tan, side)
+    return side, up
+
+
+def chunk_bounds(arc_m: np.ndarray, chunk_length_m: float) -> list[tuple[int, int]]:
+    """Index ranges [i0, i1] (inclusive, neighbours share the end sample) of ~chunk_length_m chunks."""
+    total = float(arc_m[-1])
+    n_chunks = max(1, int(round(total / chunk_length_m)))
+    edges = np.searchsorted(arc_m, np.linspace(0.0, total, n_chunks + 1))
+    edges[0], edges[-1] = 0, len(arc_m) - 1
+    out = []
+    for i0, i1 in itertools.pairwise(edges):
+        if i1 > i0:
+            out.append((int(i0), int(i1)))
+    return out
+
+
+def tube_rings(centre: np.ndarray, radius_m: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """(N, segments, 3) ring vertices and outward normals of a circular tube swept along `centre`."""
+    side, up = _ring_frames(centre)
+    phi = -0.5 * np.pi + 2 * np.pi * np.arange(segments) / segments  # k = 0 points straight down
+    radial = np.cos(phi)[None, :, None] * side[:, None, :] + np.sin(phi)[None, :, None] * up[:, None, :]
+    return centre[:, None, :] + radius_m * radial, radial
+
+
+def ring_faces(n_rings: int, segments: int) -> np.ndarray:
+    """Outward-facing triangles joining consecutive rings, (n_rings - 1, segments, 2, 3) indices."""
+    i = np.arange(n_rings - 1)[:, None] * segments
+    k = np.arange(segments)[None, :]
+    a, b = i + k, i + (k + 1) % segments
+    c, d = a + segments, b + segments
+    return np.stack([np.stack([a, b, c], -1), np.stack([b, d, c], -1)], axis=2)
+
+
+def _cap(centre: np.ndarray, at: int, ring_first: int, segments: int, outward: np.ndarray, centre_index: int):
+    fan = np.column_stack([np.full(segments, centre_index), ring_first + np.arange(segments)])
+    fan = np.column_stack([fan, np.roll(fan[:, 1], -1)])
+    # Winding so the fan faces along `outward` (the ring runs counter-clockwise about the tangent).
+    return (
+        fan
+        if float(np.dot(outward, centre[min(at + 1, len(centre) - 1)] - centre[max(at - 1, 0)])) > 0
+        else fan[:, ::-1]
+    )
+
+
+def build_cable_meshes(profile: CableProfile, cfg: SceneConfig) -> CableMeshes:
+    """Sweep one continuous tube, then cut it into chunks that share their end rings (no gaps)."""
+    seg = cfg.cable_ring_segments
+    centre = profile.centre_enu_m
+    rings, radial = tube_rings(centre, 0.5 * cfg.cable_diameter_m, seg)
+    faces_all = ring_faces(len(centre), seg)
+    bounds = chunk_bounds(profile.arc_m, cfg.chunk_length_m)
+    vs, ns, fs, arcs = [], [], [], []
+    for idx, (i0, i1) in enumerate(bounds):
+        v = rings[i0 : i1 + 1].reshape(-1, 3)
+        n = radial[i0 : i1 + 1].reshape(-1, 3)
+        f = faces_all[i0:i1].reshape(-1, 3) - i0 * seg
+        caps_v, caps_n, caps_f = [], [], []
+        ends = []
+        if idx == 0:
+            ends.append((0, 0, -1.0))
+        if idx == len(bounds) - 1:
+            ends.append((len(centre) - 1, (i1 - i0) * seg, 1.0))
+        for at, ring_first, sign in ends:
+            # Close the route's two ends (a real cable end is sealed); joints stay open and shared.
+            tan = centre[min(at + 1, len(centre) - 1)] - centre[max(at - 1, 0)]
+            out = sign * tan / max(np.linalg.norm(tan), 1e-12)
+            caps_f.append(_cap(centre, at, ring_first, seg, out, len(v) + len(caps_v)))
+            caps_v.append(centre[at])
+            caps_n.append(out)
+        if caps_v:
+            v = np.vstack([v, np.asarray(caps_v)])
+            n = np.vstack([n, np.asarray(caps_n)])
+            f = np.vstack([f, *caps_f])
+        vs.append(v.astype(np.float32))
+        ns.append(n.astype(np.float32))
+        fs.append(f.astype(np.int32))
+        arcs.append((profile.arc_m[i0], profile.arc_m[i1]))
+    return CableMeshes(vertices=vs, normals=ns, faces=fs, chunk_arc_m=np.asarray(arcs, float).reshape(-1, 2))
+
+
+def cache_key(route: Route, terrain: TerrainGrid, cfg: SceneConfig, seed: int) -> str:
+    """Hash of everything the cable geometry depends on: route, terrain surface and mesh parameters."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"version": MESH_VERSION, "seed": seed}).encode())
+    params = {
+        k: getattr(cfg, k)
+        for k in (
+            "cable_diameter_m",
+            "chunk_length_m",
+            "transition_length_m",
+            "cable_ring_segments",
+            "burial_cover_diameters",
+            "transition_wiggle",
+        )
+    }
+    h.update(json.dumps(params, sort_keys=True).encode())
+    for arr in (route.points_enu_m, route.buried_intervals_m, terrain.z_m):
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    h.update(np.array([terrain.a0_m, terrain.n0_m, terrain.da_m, terrain.dn_m], float).tobytes())
+    h.update(
+        np.array([terrain.frame.origin_xy_m[0], terrain.frame.origin_xy_m[1], terrain.frame.bearing_rad]).tobytes()
+    )
+    return h.hexdigest()[:20]
+
+
+def _save(path: Path, key: str, meshes: CableMeshes) -> None:
+    arrays: dict[str, np.ndarray] = {"key": np.array(key), "chunk_arc_m": meshes.chunk_arc_m}
+    for i, (v, n, f) in enumerate(zip(meshes.vertices, meshes.normals, meshes.faces, strict=True)):
+        arrays[f"v{i}"], arrays[f"n{i}"], arrays[f"f{i}"] = v, n, f
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)  # atomic: a concurrent reader never sees half a file
+
+
+def _load(path: Path, key: str) -> CableMeshes:
+    """Read a cache file; raises ValueError if it is unreadable, truncated or inconsistent."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                raise ValueError("key mismatch")
+            arcs = np.asarray(z["chunk_arc_m"], float)
+            vs, ns, fs = [], [], []
+            for i in range(len(arcs)):
+                v, n, f = z[f"v{i}"], z[f"n{i}"], z[f"f{i}"]
+                ok = (
+                    v.ndim == 2
+                    and v.shape[1] == 3
+                    and n.shape == v.shape
+                    and f.ndim == 2
+                    and f.shape[1] == 3
+                    and len(f) > 0
+                    and f.min() >= 0
+                    and f.max() < len(v)
+                    and np.isfinite(v).all()
+                )
+                if not ok:
+                    raise ValueError(f"chunk {i} is malformed")
+                vs.append(v.astype(np.float32))
+                ns.append(n.astype(np.float32))
+                fs.append(f.astype(np.int32))
+    except (OSError, EOFError, KeyError, zipfile.BadZipFile, zipfile.LargeZipFile) as exc:
+        raise ValueError(f"{type(exc).__name__}: {exc}") from None
+    return CableMeshes(vertices=vs, normals=ns, faces=fs, chunk_arc_m=arcs)
+
+
+def cached_cable_meshes(
+    route: Route, terrain: TerrainGrid, cfg: SceneConfig, seed: int, cache_dir: Path | None
+) -> tuple[CableMeshes, CableProfile, bool]:
+    """Cable meshes from `cache_dir` (keyed by `cache_key`) or built and stored; (meshes, profile, hit)."""
+    profile = cable_profile(route, terrain, cfg, seed)
+    if cache_dir is None:
+        return build_cable_meshes(profile, cfg), profile, False
+    key = cache_key(route, terrain, cfg, seed)
+    path = Path(cache_dir) / f"{route.name}-{key}.npz"
+    if path.exists():
+        try:
+            return _load(path, key), profile, True
+        except ValueError as exc:
+            warnings.warn(f"cable mesh cache {path} is corrupt ({exc}); rebuilding it", CableCacheWarning, stacklevel=2)
+    meshes = build_cable_meshes(profile, cfg)
+    try:
+        _save(path, key, meshes)
+    except OSError as exc:
+        warnings.warn(
+            f"cable mesh cache {path} not writable ({exc}); continuing without it", CableCacheWarning, stacklevel=2
+        )
+    return meshes, profile, False
