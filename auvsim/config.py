@@ -164,7 +164,7 @@ class DetectorConfig:
     min_line_frac: float = knob(0.2, lo=0.01, hi=1.0, doc="opencv: shortest Hough segment, fraction of the image height")
     max_pair_angle_deg: float = knob(5.0, lo=0.1, hi=45.0, doc="opencv: the two edges of the cable are this parallel")
     width_tolerance: float = knob(0.6, lo=0.05, hi=5.0, doc="opencv: accepted edge separation, +/- fraction of the expected width")
-    min_contrast: float = knob(8.0, lo=0.0, hi=255.0, doc="opencv: the cable band is at least this much darker (grey levels)")
+    min_contrast: float = knob(25.0, lo=0.0, hi=255.0, doc="opencv: the cable band is at least this much darker (grey levels)")
     gate_angle_deg: float = knob(25.0, lo=0.1, hi=90.0, doc="temporal gating: largest heading change between frames")
     gate_lateral_m: float = knob(0.5, lo=0.01, hi=100.0, doc="temporal gating: largest lateral jump between frames")
     gate_frames: int = knob(3, lo=1, hi=1000, doc="temporal gating: frames after which an old track no longer gates")

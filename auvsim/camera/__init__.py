@@ -1,0 +1,41 @@
+"""The vehicle camera: off-screen rendering, underwater image formation and ground-truth labels."""
+
+import os
+
+# The off-screen backend is chosen when MuJoCo is first imported: EGL unless the user chose.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from auvsim.camera.intrinsics import Intrinsics
+from auvsim.camera.labels import FrameLabels, cable_mask, centreline_px, make_labels
+from auvsim.camera.render import (
+    CameraFrame,
+    CameraPose,
+    CameraRenderer,
+    RenderBackendError,
+    camera_pose_from_data,
+    camera_pose_from_nav,
+    configure_camera,
+    rpy_to_matrix,
+)
+from auvsim.camera.water import JERLOV, ImageFormation, WaterType, water_for_route, water_type
+
+__all__ = [
+    "JERLOV",
+    "CameraFrame",
+    "CameraPose",
+    "CameraRenderer",
+    "FrameLabels",
+    "ImageFormation",
+    "Intrinsics",
+    "RenderBackendError",
+    "WaterType",
+    "cable_mask",
+    "camera_pose_from_data",
+    "camera_pose_from_nav",
+    "centreline_px",
+    "configure_camera",
+    "make_labels",
+    "rpy_to_matrix",
+    "water_for_route",
+    "water_type",
+]

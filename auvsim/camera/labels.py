@@ -1,0 +1,90 @@
+"""Ground-truth labels from the segmentation render: cable mask, centreline in pixels, buried fraction."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from auvsim.metrics import points_in_quad
+from auvsim.routes import Route
+
+ExposureFn = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class FrameLabels:
+    """Per-frame labels: visible-cable mask, its centreline (K, 2) (u, v) and the buried share under the footprint."""
+
+    mask: np.ndarray  # (H, W) bool
+    centreline_px: np.ndarray  # (K, 2)
+    visible_px: int
+    buried_fraction: float | None  # None when no cable lies under the footprint
+    cable_in_footprint_m: float
+
+    @property
+    def cable_visible(self) -> bool:
+        return self.visible_px > 0
+
+
+def cable_mask(segmentation: np.ndarray, cable_geom_ids: np.ndarray | list[int]) -> np.ndarray:
+    """(H, W) True where a cable geom is the first surface hit."""
+    ids = np.asarray(list(cable_geom_ids), np.int32)
+    is_geom = segmentation[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+    return is_geom & np.isin(segmentation[:, :, 0], ids)
+
+
+def centreline_px(mask: np.ndarray, step_px: float = 4.0, min_pixels: int = 10) -> np.ndarray:
+    """(K, 2) (u, v) centre of the mask in bins along its principal axis; empty when too few pixels."""
+    vs, us = np.nonzero(mask)
+    if len(us) < min_pixels:
+        return np.zeros((0, 2))
+    pts = np.column_stack([us, vs]).astype(float)
+    mean = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - mean, full_matrices=False)
+    axis = vt[0]
+    along = (pts - mean) @ axis
+    bins = np.floor((along - along.min()) / step_px).astype(int)
+    counts = np.bincount(bins)
+    keep = counts > 0
+    cu = np.bincount(bins, weights=pts[:, 0])[keep] / counts[keep]
+    cv = np.bincount(bins, weights=pts[:, 1])[keep] / counts[keep]
+    return np.column_stack([cu, cv])
+
+
+def visible_cable(route: Route, exposure: ExposureFn | None = None, threshold: float = 0.5) -> np.ndarray:
+    """(N,) bool per route sample: exposed enough to be seen (scene exposure >= threshold, else not buried)."""
+    arc = route.arc_m
+    if exposure is not None:
+        return np.asarray(exposure(arc), float) >= threshold
+    return ~route.is_buried(arc)
+
+
+def buried_fraction_in_footprint(
+    route: Route, quad_xy: np.ndarray, exposure: ExposureFn | None = None
+) -> tuple[float | None, float]:
+    """(buried share of the cable length inside the footprint or None, that length in metres)."""
+    inside = points_in_quad(route.points_enu_m[:, :2], quad_xy)
+    if not inside.any():
+        return None, 0.0
+    spacing = float(np.median(np.diff(route.arc_m)))
+    vis = visible_cable(route, exposure)
+    n = int(inside.sum())
+    return float(np.sum(inside & ~vis) / n), n * spacing
+
+
+def make_labels(
+    segmentation: np.ndarray,
+    cable_geom_ids: np.ndarray | list[int],
+    route: Route | None = None,
+    quad_xy: np.ndarray | None = None,
+    exposure: ExposureFn | None = None,
+) -> FrameLabels:
+    """All labels of one frame (the buried fraction needs the route and the TRUE footprint)."""
+    mask = cable_mask(segmentation, cable_geom_ids)
+    frac, length = (None, 0.0)
+    if route is not None and quad_xy is not None:
+        frac, length = buried_fraction_in_footprint(route, quad_xy, exposure)
+    return FrameLabels(mask, centreline_px(mask), int(mask.sum()), frac, length)

@@ -1,0 +1,337 @@
+"""Off-screen camera renderer (EGL, OSMesa fallback): RGB + metric depth in one pass, optional segmentation."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from auvsim.camera.intrinsics import Intrinsics
+from auvsim.camera.water import ImageFormation, Lamp
+from auvsim.config import CameraConfig, WaterConfig
+from auvsim.errors import UserError
+from auvsim.types import NavEstimate
+
+
+class RenderBackendError(UserError):
+    """No off-screen OpenGL backend could be started."""
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Camera pose in the world: optical centre (ENU m), rotation camera -> world, height above the seabed."""
+
+    position_enu_m: np.ndarray  # (3,)
+    R_world_cam: np.ndarray  # (3, 3) columns: camera x (image right), y (image up), z (backward) in ENU
+    altitude_m: float  # camera height above the (locally flat) seabed
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One camera frame; rgb/depth/segmentation are None when nothing was rendered (oracle runs)."""
+
+    t_s: float
+    rgb: np.ndarray | None  # (H, W, 3) uint8, underwater image formation applied
+    depth_m: np.ndarray | None  # (H, W) float32, distance along the optical axis
+    segmentation: np.ndarray | None  # (H, W, 2) int32 (object id, object type), -1 background
+    true_pose: CameraPose | None  # for labels and metrics only; detectors other than the oracle must not read it
+    rgb_clean: np.ndarray | None = None  # the render before image formation (datasets, debugging)
+
+
+def rpy_to_matrix(rpy_rad: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (ZYX, yaw CCW from east) -> R_world_body."""
+    r, p, y = (float(a) for a in rpy_rad)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q, float))
+    return m.reshape(3, 3)
+
+
+def _camera_id(model: mujoco.MjModel, camera_name: str) -> int:
+    try:
+        return int(model.camera(camera_name).id)
+    except KeyError:
+        names = [model.camera(i).name for i in range(model.ncam)]
+        raise UserError(f"camera {camera_name!r} not in the model (cameras: {', '.join(names) or 'none'})") from None
+
+
+def _mount_in_root(model: mujoco.MjModel, cam_id: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """(root body id, camera position, R_root_cam) of the camera relative to its top-level (free) body."""
+    body = int(model.cam_bodyid[cam_id])
+    pos, rot = np.array(model.cam_pos[cam_id], float), _quat_to_matrix(model.cam_quat[cam_id])
+    while int(model.body_parentid[body]) != 0:
+        r_b = _quat_to_matrix(model.body_quat[body])
+        pos, rot = r_b @ pos + model.body_pos[body], r_b @ rot
+        body = int(model.body_parentid[body])
+    return body, pos, rot
+
+
+def _site_in_root(model: mujoco.MjModel, root: int, name: str) -> np.ndarray | None:
+    try:
+        site = model.site(name)
+    except KeyError:
+        return None
+    body, pos = int(site.bodyid[0]), np.array(site.pos, float)
+    while body != root and body != 0:
+        pos = _quat_to_matrix(model.body_quat[body]) @ pos + model.body_pos[body]
+        body = int(model.body_parentid[body])
+    return pos if body == root else None
+
+
+def camera_pose_from_data(model: mujoco.MjModel, data: mujoco.MjData, camera_name: str, altitude_m: float) -> CameraPose:
+    """The TRUE camera pose (needs kinematics, e.g. after mj_forward); `altitude_m` of the camera from truth."""
+    cam = data.camera(camera_name)
+    return CameraPose(np.array(cam.xpos, float), np.array(cam.xmat, float).reshape(3, 3), float(altitude_m))
+
+
+def camera_pose_from_nav(
+    nav: NavEstimate, model: mujoco.MjModel, camera_name: str, dvl_site: str | None = None
+) -> CameraPose:
+    """The ESTIMATED camera pose: the navigation pose of the vehicle composed with the camera mount.
+
+    `nav.altitude_m` is read as the vertical altitude of the DVL site (`<prefix>dvl`, next to the
+    camera by default) or, without one, of the vehicle origin; the camera's own altitude follows from
+    the estimated attitude and the mount offset.
+    """
+    cam_id = _camera_id(model, camera_name)
+    root, pos_root, r_root_cam = _mount_in_root(model, cam_id)
+    r_wb = rpy_to_matrix(nav.rpy_rad)
+    position = np.asarray(nav.position_enu_m, float) + r_wb @ pos_root
+    if dvl_site is None:
+        prefix = camera_name.rsplit("/", 1)[0] + "/" if "/" in camera_name else ""
+        dvl_site = prefix + "dvl"
+    ref = _site_in_root(model, root, dvl_site)
+    ref_z = float((r_wb @ ref)[2]) if ref is not None else 0.0
+    altitude = float(nav.altitude_m) + float((r_wb @ pos_root)[2]) - ref_z
+    return CameraPose(position, r_wb @ r_root_cam, altitude)
+
+
+def configure_camera(model: mujoco.MjModel, cfg: CameraConfig, camera_name: str) -> Intrinsics:
+    """Give the model's camera the configured intrinsics (both fields of view exactly) and absolute clip planes."""
+    intr = Intrinsics.from_config(cfg)
+    cid = _camera_id(model, camera_name)
+    model.cam_fovy[cid] = cfg.fovy_deg
+    # MuJoCo's intrinsic camera: with sensorsize in pixel units the frustum is W/(2 fx) by H/(2 fy).
+    model.cam_sensorsize[cid] = [intr.width, intr.height]
+    model.cam_intrinsic[cid] = [intr.fx, intr.fy, 0.0, 0.0]
+    model.cam_resolution[cid] = [intr.width, intr.height]
+    # MuJoCo's clip planes are fractions of the model extent; make them absolute.
+    extent = float(model.stat.extent)
+    model.vis.map.znear = cfg.znear_m / extent
+    model.vis.map.zfar = cfg.zfar_m / extent
+    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), intr.width)
+    model.vis.global_.offheight = max(int(model.vis.global_.offheight), intr.height)
+    model.vis.quality.offsamples = int(cfg.msaa_samples)
+    return intr
+
+
+def vehicle_lamps(model: mujoco.MjModel, camera_name: str) -> list[Lamp]:
+    """The spot lamps on the camera's vehicle, expressed in the camera frame."""
+    cam_id = _camera_id(model, camera_name)
+    root, cam_pos, r_root_cam = _mount_in_root(model, cam_id)
+    lamps = []
+    for i in range(model.nlight):
+        body, pos, d = int(model.light_bodyid[i]), np.array(model.light_pos[i], float), np.array(model.light_dir[i], float)
+        while body != root and body != 0:
+            r_b = _quat_to_matrix(model.body_quat[body])
+            pos, d = r_b @ pos + model.body_pos[body], r_b @ d
+            body = int(model.body_parentid[body])
+        if body != root:
+            continue
+        axis = r_root_cam.T @ (d / np.linalg.norm(d))
+        lamps.append(
+            Lamp(
+                r_root_cam.T @ (pos - cam_pos),
+                axis,
+                float(model.light_exponent[i]),
+                math.radians(float(model.light_cutoff[i])),
+                float(np.mean(model.light_diffuse[i])),
+            )
+        )
+    return lamps
+
+
+def _gl_context(width: int, height: int) -> tuple[object, str]:
+    """Start an off-screen GL context: MUJOCO_GL if it names egl/osmesa, else EGL then OSMesa."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    chosen = os.environ["MUJOCO_GL"].lower().strip()
+    order = [chosen] if chosen in ("egl", "osmesa") else ["egl", "osmesa"]
+    if chosen == "egl":
+        order.append("osmesa")
+    errors = []
+    for backend in order:
+        try:
+            if backend == "egl":
+                from mujoco.egl import GLContext
+            else:
+                from mujoco.osmesa import GLContext
+            ctx = GLContext(width, height)
+            ctx.make_current()
+            return ctx, backend
+        except Exception as exc:  # each backend fails in its own way (ImportError, OSError, RuntimeError, GLError)
+            errors.append(f"{backend}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+    raise RenderBackendError(
+        "no off-screen OpenGL for the camera ("
+        + "; ".join(errors)
+        + "): install EGL (apt install libegl1 libgl1, or a GPU driver) or OSMesa (apt install libosmesa6)"
+        + " and PyOpenGL, then set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+    )
+
+
+class CameraRenderer:
+    """Renders the vehicle camera: RGB + depth (+ segmentation) with underwater image formation.
+
+    Use as a context manager; `close()` releases the GL context.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        cfg: CameraConfig,
+        camera_name: str = "auv/camera",
+        water: WaterConfig | ImageFormation | None = None,
+        rng: np.random.Generator | None = None,
+        *,
+        route_depth_m: float | None = None,
+        exposure_altitude_m: float = 1.5,
+        segmentation: bool | None = None,
+        keep_clean: bool = False,
+        seed: int | None = None,
+    ) -> None:
+        self._ctx = None
+        self._mjr = None
+        self.model = model
+        self.cfg = cfg
+        self.camera_name = camera_name
+        self.intr = configure_camera(model, cfg, camera_name)
+        self.cam_id = _camera_id(model, camera_name)
+        self.segmentation = cfg.segmentation if segmentation is None else segmentation
+        self.keep_clean = keep_clean
+        self.lamps = vehicle_lamps(model, camera_name)
+        if isinstance(water, WaterConfig):
+            if rng is None:
+                rng = np.random.default_rng([water.seed] if seed is None else [water.seed, seed])
+            alt = water.exposure_altitude_m or exposure_altitude_m
+            water = ImageFormation(water, self.intr, self.lamps, rng, route_depth_m, alt)
+        self.water = water
+        w, h = self.intr.width, self.intr.height
+        self._ctx, self.backend = _gl_context(w, h)
+        self._mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._mjr)
+        self._mjr.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom + 100))
+        self._opt = mujoco.MjvOption()
+        self._cam = mujoco.MjvCamera()
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = self.cam_id
+        self._rect = mujoco.MjrRect(0, 0, w, h)
+        self._rgb = np.empty((h, w, 3), np.uint8)
+        self._zbuf = np.empty((h, w), np.float32)
+
+    def __enter__(self) -> CameraRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._mjr is not None and self._ctx is not None:
+            self._ctx.make_current()
+            self._mjr.free()
+        self._mjr = None
+        if self._ctx is not None:
+            self._ctx.free()
+        self._ctx = None
+
+    def _update(self, data: mujoco.MjData) -> None:
+        mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
+        # One unit directional headlight along the optical axis: the render is then albedo times the
+        # cosine of incidence, and the lamps' light path is applied by the image formation from depth.
+        # Without image formation the model's own lights are kept.
+        if self.water is None:
+            return
+        cam = data.camera(self.camera_name)
+        r = np.array(cam.xmat).reshape(3, 3)
+        self._scene.nlight = 1
+        light = self._scene.lights[0]
+        light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+        light.headlight = 1
+        light.pos[:] = cam.xpos
+        light.dir[:] = -r[:, 2]
+        light.diffuse[:] = 1.0
+        light.ambient[:] = 0.0
+        light.specular[:] = 0.0
+        light.castshadow = 0
+        light.attenuation[:] = [1.0, 0.0, 0.0]
+
+    def render_raw(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """(rgb uint8 (H, W, 3), depth_m float32 (H, W)) straight from one GL pass, top row first."""
+        if self._mjr is None:
+            raise RuntimeError("CameraRenderer used after close()")
+        self._ctx.make_current()
+        self._update(data)
+        mujoco.mjr_render(self._rect, self._scene, self._mjr)
+        mujoco.mjr_readPixels(self._rgb, self._zbuf, self._rect, self._mjr)
+        rgb = self._rgb[::-1].copy()
+        return rgb, self._linear_depth(self._zbuf[::-1])
+
+    def _linear_depth(self, zbuf: np.ndarray) -> np.ndarray:
+        # MuJoCo renders with reversed Z (mujoco.Renderer's conversion, in float32 like glFrustum).
+        extent = self.model.stat.extent
+        near = np.float32(self.model.vis.map.znear * extent)
+        far = np.float32(self.model.vis.map.zfar * extent)
+        c = -(far + near) / (far - near)
+        d = -(np.float32(2) * far * near) / (far - near)
+        c = np.float32(-0.5) * c - np.float32(0.5)
+        d = np.float32(-0.5) * d
+        return (d / (zbuf + c)).astype(np.float32)
+
+    def render_segmentation(self, data: mujoco.MjData, update: bool = True) -> np.ndarray:
+        """(H, W, 2) int32 (object id, object type); -1 where nothing was hit."""
+        self._ctx.make_current()
+        if update:
+            self._update(data)
+        flags = self._scene.flags.copy()
+        try:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+            mujoco.mjr_render(self._rect, self._scene, self._mjr)
+            mujoco.mjr_readPixels(self._rgb, None, self._rect, self._mjr)
+        finally:
+            np.copyto(self._scene.flags, flags)
+        img = self._rgb[::-1].astype(np.uint32)
+        seg = img[:, :, 0] + (img[:, :, 1] << 8) + (img[:, :, 2] << 16)
+        lut = np.full((self._scene.ngeom + 1, 2), -1, np.int32)
+        for g in self._scene.geoms[: self._scene.ngeom]:
+            if g.segid != -1:
+                lut[g.segid + 1] = (g.objid, g.objtype)
+        return lut[np.minimum(seg, self._scene.ngeom)]
+
+    def render(self, data: mujoco.MjData, t_s: float, true_pose: CameraPose | None = None) -> CameraFrame:
+        """Render one frame with image formation; `true_pose` travels along for labels and metrics."""
+        rgb, depth = self.render_raw(data)
+        seg = self.render_segmentation(data, update=False) if self.segmentation else None
+        out = self.water.apply(rgb, depth) if self.water is not None else rgb
+        if true_pose is None:
+            cam = data.camera(self.camera_name)
+            r = np.array(cam.xmat).reshape(3, 3)
+            h, w = depth.shape
+            # Seabed distance along the optical axis at the image centre, made vertical.
+            true_pose = CameraPose(np.array(cam.xpos), r, float(depth[h // 2, w // 2]) * float(r[2, 2]))
+        return CameraFrame(t_s, out, depth, seg, true_pose, rgb if self.keep_clean else None)
