@@ -1,0 +1,313 @@
+"""Render and label one dataset frame: place the vehicle, randomise, render RGB + depth + segmentation, derive labels."""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from auvsim.config import Config, apply_dict, validate
+from auvsim.dataset.randomize import (
+    FrameRandomization,
+    RandomizationRanges,
+    apply_to_formation,
+    apply_to_model,
+    draw_frame,
+    water_summary,
+)
+from auvsim.dataset.trajectories import FramePose, TrajectoryParams, body_position_enu_m, rpy_matrix, rpy_to_quat
+from auvsim.dataset.writer import depth_to_png16, encode_npy, encode_png, encode_rle, mask_bbox
+from auvsim.routes import Route, reference_route
+
+DATASET_VERSION = "cable-dataset-v1"
+EXPOSED_THRESHOLD = 0.5  # a cable sample counts as visible when at least half its section shows
+
+# Seed-sequence tags keep the independent random streams apart.
+_TAG_POSES = 0x7A0
+_TAG_FRAME = 0xF2A
+_TAG_NOISE_BANK = 0xB0B
+_TAG_DIAMETER = 0xD1A
+
+
+def config_from_dict(d: dict[str, Any]) -> Config:
+    return validate(apply_dict(Config(), d, source="dataset manifest"))
+
+
+def dataset_route(cfg: Config, path: int) -> Route:
+    return reference_route(path, cfg.route.seed, cfg.route.bend_radius_m, cfg.route.sample_spacing_m)
+
+
+def _r(v: Any, nd: int = 6) -> Any:
+    """Round floats (recursively) so metadata stays compact; rounding is deterministic."""
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, dict):
+        return {k: _r(x, nd) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_r(x, nd) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return None if not math.isfinite(float(v)) else round(float(v), nd)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+@dataclass
+class RenderContext:
+    """One route's scene with its renderer (one per worker process or thread; rebuilt when the shard's key changes)."""
+
+    key: tuple
+    cfg: Config
+    route: Route
+    scene: Any
+    renderer: Any
+    base_lamps: list
+    camera_in_body_m: np.ndarray
+    intr: Any
+    _closed: bool = field(default=False, repr=False)
+
+    def close(self) -> None:
+        if not self._closed:
+            self.renderer.close()
+            self._closed = True
+
+
+def build_context(cfg_dict: dict[str, Any], route_path: int, cable_diameter_m: float, seed: int) -> RenderContext:
+    """Scene for the route at this cable diameter, and a renderer with image formation (segmentation on)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from auvsim.camera.render import CameraRenderer
+    from auvsim.scene import build_scene
+
+    cfg = config_from_dict(cfg_dict)
+    cfg.scene.cable_diameter_m = cable_diameter_m
+    route = dataset_route(cfg, route_path)
+    scene = build_scene(route, cfg)
+    model, data = scene.model, scene.data
+    # Camera mount in the body frame, measured with the vehicle at the origin, level.
+    jnt = model.joint("auv/root")
+    adr = int(jnt.qposadr[0])
+    data.qpos[adr : adr + 7] = [0, 0, 0, 1, 0, 0, 0]
+    mujoco.mj_forward(model, data)
+    cam_in_body = np.array(data.camera(scene.camera_name).xpos) - np.array(data.body(scene.vehicle_body).xpos)
+    # The sensor-noise bank depends on the seed and resolution only, so every worker draws the same one.
+    rng = np.random.default_rng([seed, _TAG_NOISE_BANK])
+    renderer = CameraRenderer(
+        model, cfg.camera, scene.camera_name, water=cfg.water, rng=rng, route_depth_m=route.depth_m, segmentation=True
+    )
+    key = (route_path, cable_diameter_m, seed, id(cfg_dict))
+    return RenderContext(key, cfg, route, scene, renderer, list(renderer.lamps), cam_in_body, renderer.intr)
+
+
+_local = threading.local()
+
+
+def worker_context(cfg_dict: dict[str, Any], route_path: int, cable_diameter_m: float, seed: int) -> RenderContext:
+    """The calling thread's cached context, rebuilt when route, diameter or settings differ (GL contexts are per thread)."""
+    ctx: RenderContext | None = getattr(_local, "ctx", None)
+    key_dict = repr(sorted((k, sorted(v.items())) for k, v in cfg_dict.items()))
+    key = (route_path, cable_diameter_m, seed, key_dict)
+    if ctx is not None and ctx.key == key:
+        return ctx
+    if ctx is not None:
+        ctx.close()
+    _local.ctx = None
+    ctx = build_context(cfg_dict, route_path, cable_diameter_m, seed)
+    ctx.key = key
+    _local.ctx = ctx
+    return ctx
+
+
+def release_worker_context() -> None:
+    ctx: RenderContext | None = getattr(_local, "ctx", None)
+    if ctx is not None:
+        ctx.close()
+    _local.ctx = None
+
+
+def route_poses(cfg: Config, route: Route, n_route_frames: int, seed: int) -> list[FramePose]:
+    from auvsim.dataset.trajectories import sample_frame_poses
+
+    rng = np.random.default_rng([seed, int(route.path_id or 0), _TAG_POSES])
+    return sample_frame_poses(route, n_route_frames, rng, TrajectoryParams())
+
+
+def frame_randomization(seed: int, index: int, ranges: RandomizationRanges, n_lamps: int) -> FrameRandomization:
+    return draw_frame(np.random.default_rng([seed, index, _TAG_FRAME]), ranges, n_lamps)
+
+
+def cable_diameter_for_shard(seed: int, shard: int, ranges: RandomizationRanges) -> float:
+    from auvsim.dataset.randomize import draw_cable_diameter_m
+
+    return draw_cable_diameter_m(np.random.default_rng([seed, shard, _TAG_DIAMETER]), ranges)
+
+
+def _polyline_runs(uv: np.ndarray, keep: np.ndarray) -> list[list[list[float]]]:
+    """Split projected points into runs of consecutive kept samples (each at least two points)."""
+    runs, cur = [], []
+    for p, k in zip(uv, keep, strict=True):
+        if k:
+            cur.append([round(float(p[0]), 2), round(float(p[1]), 2)])
+        elif cur:
+            runs.append(cur)
+            cur = []
+    if cur:
+        runs.append(cur)
+    return [r for r in runs if len(r) >= 2]
+
+
+def cable_in_image(ctx: RenderContext, cam_pos: np.ndarray, r_world_cam: np.ndarray) -> dict[str, Any]:
+    """The cable axis projected into the image: visible and buried polylines, visible share of the cable in view."""
+    prof = ctx.scene.profile
+    centre = prof.centre_enu_m
+    near = np.linalg.norm(centre[:, :2] - cam_pos[None, :2], axis=1) < 4.0 * max(
+        1.0, float(cam_pos[2] - prof.surface_z_m.min())
+    )
+    idx = np.flatnonzero(near)
+    out: dict[str, Any] = {
+        "cable_polyline_px": [],
+        "buried_polyline_px": [],
+        "visible_fraction": None,
+        "cable_in_view_m": 0.0,
+    }
+    if idx.size == 0:
+        return out
+    p_cam = (centre[idx] - cam_pos[None, :]) @ r_world_cam
+    in_front = p_cam[:, 2] < -1e-3
+    uv = np.full((len(idx), 2), np.nan)
+    uv[in_front] = ctx.intr.project_cam(p_cam[in_front])
+    w, h = ctx.intr.width, ctx.intr.height
+    inside = in_front & (uv[:, 0] >= -0.5) & (uv[:, 0] <= w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= h - 0.5)
+    # Consecutive samples only: gaps in `idx` (the route leaving and re-entering the radius) split runs.
+    breaks = np.concatenate([[False], np.diff(idx) > 1])
+    exposed = prof.exposure[idx] >= EXPOSED_THRESHOLD
+    vis, bur = inside & exposed, inside & ~exposed
+    vis[breaks] = False
+    bur[breaks] = False
+    out["cable_polyline_px"] = _polyline_runs(uv, vis)
+    out["buried_polyline_px"] = _polyline_runs(uv, bur)
+    if inside.any():
+        spacing = float(np.median(np.diff(prof.arc_m)))
+        out["cable_in_view_m"] = round(float(inside.sum()) * spacing, 3)
+        out["visible_fraction"] = round(float(np.mean(exposed[inside])), 4)
+    return out
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Encoded files (relative path -> bytes) and the metadata record of one frame."""
+
+    files: dict[str, bytes]
+    record: dict[str, Any]
+
+
+def render_frame(
+    ctx: RenderContext,
+    pose: FramePose,
+    fr: FrameRandomization,
+    *,
+    index: int,
+    split: str,
+    shard: int,
+    depth: str,
+) -> FrameResult:
+    """Place the vehicle at `pose`, apply `fr`, render and label the frame."""
+    from auvsim.camera.labels import make_labels
+    from auvsim.camera.render import camera_pose_from_data
+    from auvsim.perception.projection import footprint_quad
+
+    scene, model, data = ctx.scene, ctx.scene.model, ctx.scene.data
+    body_pos = body_position_enu_m(pose, ctx.camera_in_body_m, scene.terrain_height_m)
+    quat = rpy_to_quat(pose.rpy_rad)
+    jnt = model.joint("auv/root")
+    adr, dof = int(jnt.qposadr[0]), int(jnt.dofadr[0])
+    data.qpos[adr : adr + 7] = [*body_pos, *quat]
+    data.qvel[dof : dof + 6] = 0.0
+    mujoco.mj_forward(model, data)
+
+    apply_to_model(model, fr, "sediment", "cable")
+    form = ctx.renderer.water
+    apply_to_formation(form, ctx.cfg.water, ctx.base_lamps, fr, pose.altitude_m)
+    scene.cull(pose.camera_xy_enu_m, 1.5 * pose.altitude_m + 1.0)
+
+    true_pose = camera_pose_from_data(model, data, scene.camera_name, pose.altitude_m)
+    t_s = index / ctx.cfg.camera.rate_hz
+    frame = ctx.renderer.render(data, t_s, true_pose)
+    quad = footprint_quad(true_pose, ctx.intr)
+    labels = make_labels(frame.segmentation, scene.cable_geom_ids, ctx.route, quad, scene.cable_exposure)
+    mask = labels.mask
+
+    frame_id = f"{index:07d}"
+    files: dict[str, bytes] = {}
+    paths = {"image": f"{split}/images/{frame_id}.png", "mask": f"{split}/masks/{frame_id}.png"}
+    files[paths["image"]] = encode_png(frame.rgb)
+    files[paths["mask"]] = encode_png(mask.astype(np.uint8) * np.uint8(255))
+    if depth == "png":
+        paths["depth"] = f"{split}/depth/{frame_id}.png"
+        files[paths["depth"]] = encode_png(depth_to_png16(frame.depth_m))
+    elif depth == "npy":
+        paths["depth"] = f"{split}/depth/{frame_id}.npy"
+        files[paths["depth"]] = encode_npy(frame.depth_m.astype(np.float32))
+
+    # Estimated pose: the truth with this frame's navigation error (what a vehicle would log).
+    est_rpy = np.array(pose.rpy_rad, float) + np.array([0.0, 0.0, fr.nav_heading_error_rad])
+    est_body = body_pos + np.array([*fr.nav_error_enu_m, 0.0])
+    est_cam = est_body + rpy_matrix(est_rpy) @ ctx.camera_in_body_m
+    intr = ctx.intr
+    cam_view = cable_in_image(ctx, true_pose.position_enu_m, true_pose.R_world_cam)
+    area = int(mask.sum())
+    record = {
+        "index": index,
+        "frame_id": frame_id,
+        "split": split,
+        "route": int(ctx.route.path_id or 0),
+        "shard": shard,
+        "kind": pose.kind,
+        "pass_index": pose.pass_index,
+        "t_s": _r(t_s),
+        "files": paths,
+        "intrinsics": {
+            "fx": _r(intr.fx),
+            "fy": _r(intr.fy),
+            "cx": _r(intr.cx),
+            "cy": _r(intr.cy),
+            "width": intr.width,
+            "height": intr.height,
+        },
+        "true_pose": {
+            "vehicle_position_enu_m": _r(body_pos),
+            "vehicle_quat_wxyz": _r(quat, 9),
+            "vehicle_rpy_rad": _r(pose.rpy_rad),
+            "camera_position_enu_m": _r(true_pose.position_enu_m),
+            "R_world_cam": _r(true_pose.R_world_cam, 9),
+        },
+        "estimated_pose": {
+            "vehicle_position_enu_m": _r(est_body),
+            "vehicle_rpy_rad": _r(est_rpy),
+            "camera_position_enu_m": _r(est_cam),
+            "position_cov_m2": _r(np.eye(2) * fr.nav_sigma_m**2),
+        },
+        "altitude_m": _r(pose.altitude_m),
+        "target_arc_m": _r(pose.target_arc_m),
+        "cable_diameter_m": ctx.cfg.scene.cable_diameter_m,
+        "water": water_summary(form),
+        "lamps": [
+            {"position_cam_m": _r(lp.position_cam_m), "axis_cam": _r(lp.axis_cam), "power": _r(lp.power)}
+            for lp in form.lamps
+        ],
+        "randomization": _r(fr.to_dict()),
+        "label": {
+            "area_px": area,
+            "bbox_px": mask_bbox(mask),
+            "rle": encode_rle(mask),
+            "centreline_px": _r(labels.centreline_px, 2),
+            "buried_fraction": _r(labels.buried_fraction, 4),
+            "cable_in_footprint_m": _r(labels.cable_in_footprint_m, 3),
+            **cam_view,
+        },
+    }
+    return FrameResult(files, record)

@@ -1,0 +1,242 @@
+"""Dataset files: atomic PNG/NPY writes, pycocotools-compatible RLE, COCO annotation files and the dataset card."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from collections import Counter
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+# PNG zlib level: 1 is ~3x faster than OpenCV's default 3 at ~10 % larger files; output stays deterministic.
+PNG_COMPRESSION = 1
+COCO_CATEGORY = {"id": 1, "name": "cable", "supercategory": "infrastructure"}
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write `data` to `path` via a temporary file and rename, so a reader never sees half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def encode_png(img: np.ndarray) -> bytes:
+    """PNG bytes of an (H, W) or (H, W, 3) image; RGB input is stored as RGB (OpenCV wants BGR)."""
+    arr = img[..., ::-1] if img.ndim == 3 else img
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    if not ok:
+        raise RuntimeError(f"PNG encoding failed for an image of shape {img.shape} and dtype {img.dtype}")
+    return buf.tobytes()
+
+
+def read_png(path: Path) -> np.ndarray:
+    """Read a PNG written by `encode_png` (RGB stays RGB, 16-bit stays 16-bit)."""
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise FileNotFoundError(path)
+    return img[..., ::-1].copy() if img.ndim == 3 else img
+
+
+def encode_npy(arr: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, arr, allow_pickle=False)
+    return buf.getvalue()
+
+
+def depth_to_png16(depth_m: np.ndarray) -> np.ndarray:
+    """Depth in metres -> uint16 millimetres (0 = no return, saturates at 65.535 m)."""
+    d = np.nan_to_num(np.asarray(depth_m, np.float64), nan=0.0, posinf=0.0)
+    return np.clip(np.rint(d * 1000.0), 0, 65535).astype(np.uint16)
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def rle_counts(mask: np.ndarray) -> list[int]:
+    """Run lengths of a binary mask in column-major order, starting with a (possibly empty) run of zeros."""
+    flat = np.asarray(mask, bool).ravel(order="F")
+    if flat.size == 0:
+        return []
+    change = np.flatnonzero(flat[1:] != flat[:-1]) + 1
+    runs = np.diff(np.concatenate([[0], change, [flat.size]])).tolist()
+    return [0, *runs] if flat[0] else runs
+
+
+def _counts_to_string(counts: list[int]) -> str:
+    """pycocotools' compressed RLE string (maskApi.c rleToString): 5-bit groups of delta-coded counts."""
+    out: list[str] = []
+    for i, c in enumerate(counts):
+        x = c - counts[i - 2] if i > 2 else c
+        more = True
+        while more:
+            ch = x & 0x1F
+            x >>= 5  # Python's >> is arithmetic on negatives, as the C code relies on
+            more = x != -1 if ch & 0x10 else x != 0
+            if more:
+                ch |= 0x20
+            out.append(chr(ch + 48))
+    return "".join(out)
+
+
+def encode_rle(mask: np.ndarray) -> dict[str, Any]:
+    """COCO RLE {'size': [h, w], 'counts': str} of a binary mask, byte-identical to pycocotools.mask.encode."""
+    h, w = mask.shape[:2]
+    return {"size": [int(h), int(w)], "counts": _counts_to_string(rle_counts(mask))}
+
+
+def mask_bbox(mask: np.ndarray) -> list[int]:
+    """COCO bbox [x, y, width, height] in pixels of the mask's set pixels ([0, 0, 0, 0] when empty)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return [0, 0, 0, 0]
+    return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
+
+
+def coco_dataset(records: Iterable[dict[str, Any]], split: str, description: str) -> dict[str, Any]:
+    """COCO instances dict for one split from frame metadata records (one `cable` instance per frame with cable)."""
+    images: list[dict[str, Any]] = []
+    anns: list[dict[str, Any]] = []
+    for rec in sorted(records, key=lambda r: r["index"]):
+        if rec["split"] != split:
+            continue
+        image_id = int(rec["index"]) + 1  # COCO ids start at 1 by convention
+        images.append(
+            {
+                "id": image_id,
+                "file_name": rec["files"]["image"],
+                "width": rec["intrinsics"]["width"],
+                "height": rec["intrinsics"]["height"],
+                "frame_id": rec["frame_id"],
+                "route": rec["route"],
+                "kind": rec["kind"],
+            }
+        )
+        lab = rec["label"]
+        if lab["area_px"] > 0:
+            anns.append(
+                {
+                    "id": len(anns) + 1,
+                    "image_id": image_id,
+                    "category_id": COCO_CATEGORY["id"],
+                    "segmentation": lab["rle"],
+                    "area": lab["area_px"],
+                    "bbox": lab["bbox_px"],
+                    "iscrowd": 0,
+                }
+            )
+    return {
+        "info": {"description": description, "version": "1.0"},
+        "licenses": [],
+        "categories": [COCO_CATEGORY],
+        "images": images,
+        "annotations": anns,
+    }
+
+
+def json_bytes(obj: Any) -> bytes:
+    """Canonical JSON (sorted keys) so the same dataset gives byte-identical files."""
+    return (json.dumps(obj, sort_keys=True, separators=(",", ":")) + "\n").encode()
+
+
+def dataset_statistics(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Counts and label statistics per split, route and kind (what the dataset card reports)."""
+    stats: dict[str, Any] = {"frames": len(records), "splits": {}}
+    for split in sorted({r["split"] for r in records}):
+        rs = [r for r in records if r["split"] == split]
+        with_cable = [r for r in rs if r["label"]["area_px"] > 0]
+        alt = np.array([r["altitude_m"] for r in rs])
+        stats["splits"][split] = {
+            "frames": len(rs),
+            "frames_with_cable": len(with_cable),
+            "routes": sorted({r["route"] for r in rs}),
+            "kinds": dict(sorted(Counter(r["kind"] for r in rs).items())),
+            "water_types": dict(sorted(Counter(r["water"]["jerlov"] for r in rs).items())),
+            "altitude_m": [round(float(alt.min()), 3), round(float(alt.mean()), 3), round(float(alt.max()), 3)],
+            "mean_cable_area_frac": round(
+                float(
+                    np.mean(
+                        [
+                            r["label"]["area_px"] / (r["intrinsics"]["width"] * r["intrinsics"]["height"])
+                            for r in with_cable
+                        ]
+                    )
+                )
+                if with_cable
+                else 0.0,
+                5,
+            ),
+            "mean_visible_fraction": _mean_of(r["label"]["visible_fraction"] for r in rs),
+            "mean_buried_fraction": _mean_of(r["label"]["buried_fraction"] for r in rs),
+        }
+    return stats
+
+
+def _mean_of(values: Iterable[float | None]) -> float | None:
+    """Mean of the values that are defined (None where a frame had no cable in view), or None."""
+    v = [float(x) for x in values if x is not None]
+    return round(float(np.mean(v)), 4) if v else None
+
+
+def dataset_card(manifest: dict[str, Any], stats: dict[str, Any]) -> str:
+    """README.md of the output folder: what was generated, how, the file layout and statistics."""
+    lines = [
+        f"# auvsim synthetic cable dataset ({manifest['dataset_version']})",
+        "",
+        "Downward-looking AUV camera frames over procedurally generated, partly buried subsea cables,",
+        "rendered with MuJoCo and an underwater image-formation model, with pixel-exact cable masks",
+        "taken from the segmentation render. Generated by `auvsim dataset`.",
+        "",
+        "## Generation",
+        "",
+        "```",
+        " ".join(manifest["command"]),
+        "```",
+        "",
+        "| setting | value |",
+        "|---|---|",
+    ]
+    for key in ("seed", "frames", "routes", "split", "width_px", "height_px", "depth", "shard_size", "config_hash"):
+        lines.append(f"| {key} | `{json.dumps(manifest[key], sort_keys=True)}` |")
+    lines += [
+        "",
+        "Domain randomisation ranges (per frame unless noted):",
+        "",
+        "```json",
+        json.dumps(manifest["randomization"], indent=2, sort_keys=True),
+        "```",
+        "",
+        "## Layout",
+        "",
+        "- `<split>/images/<frame_id>.png`: RGB camera image (8-bit).",
+        "- `<split>/masks/<frame_id>.png`: visible cable mask (8-bit, 255 = cable), from the segmentation render.",
+        "- `<split>/depth/<frame_id>.png|npy`: optional depth along the optical axis (16-bit millimetres or float32 metres).",
+        "- `metadata.jsonl`: one JSON object per frame (intrinsics, true and estimated pose, altitude, water,",
+        "  lamps, cable polyline in pixels, visible and buried fractions, COCO RLE, file hashes).",
+        "- `annotations/instances_<split>.json`: COCO instances (category `cable`, RLE segmentation, bbox);",
+        "  `file_name` is relative to this folder.",
+        "- `shards/`: per-shard metadata used to resume an interrupted run; `manifest.json`: the settings.",
+        "",
+        "Splits are by route: no route appears in two splits.",
+        "",
+        "## Statistics",
+        "",
+        "| split | frames | with cable | routes | kinds | water types | altitude min/mean/max (m) | mean visible frac | mean buried frac |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for split, s in stats["splits"].items():
+        lines.append(
+            f"| {split} | {s['frames']} | {s['frames_with_cable']} | {s['routes']} | {s['kinds']} | {s['water_types']} "
+            f"| {s['altitude_m']} | {s['mean_visible_fraction']} | {s['mean_buried_fraction']} |"
+        )
+    lines.append("")
+    return "\n".join(lines)
