@@ -156,7 +156,7 @@ class DetectorConfig:
     pixel_sigma_px: float = knob(2.0, lo=0.0, hi=100.0, doc="pixel error of a detected line")
     temporal_gating: bool = knob(False)
     observation_spacing_m: float = knob(0.25, lo=0.01, hi=10.0, doc="spacing of the seabed points of one detection")
-    oracle_min_visible_m: float = knob(0.05, lo=0.0, hi=10.0, doc="oracle: least exposed cable length in the footprint")
+    oracle_min_visible_m: float = knob(0.0, lo=0.0, hi=10.0, doc="oracle: least exposed cable length in the footprint (0: any)")
     image_scale: float = knob(0.5, lo=0.1, hi=1.0, doc="opencv: the image is resampled by this before processing")
     clahe_clip: float = knob(2.0, lo=0.1, hi=40.0, doc="opencv: CLAHE clip limit")
     canny_min_high: float = knob(20.0, lo=0.0, hi=1000.0, doc="opencv: floor on the Otsu-derived Canny high threshold")

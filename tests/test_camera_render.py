@@ -31,9 +31,14 @@ def test_depth_is_metric_and_cable_projects_where_rendered(scene):
     cfg = small_camera()
     scene.place_vehicle(np.array([0.0, 0.3]), 1.5, 0.4)
     with CameraRenderer(scene.model, cfg, scene.camera_name, water=None, segmentation=True) as cam:
-        rgb, depth = cam.render_raw(scene.data)
+        _rgb, depth = cam.render_raw(scene.data)
         seg = cam.render_segmentation(scene.data)
-    pose = camera_pose_from_data(scene.model, scene.data, scene.camera_name, 1.5 + scene.model.site("auv/dvl").pos[2] - scene.model.camera("auv/camera").pos[2])
+    pose = camera_pose_from_data(
+        scene.model,
+        scene.data,
+        scene.camera_name,
+        1.5 + scene.model.site("auv/dvl").pos[2] - scene.model.camera("auv/camera").pos[2],
+    )
     # The camera looks straight down: depth at the centre is the camera height above the seabed.
     assert depth[60, 80] == pytest.approx(pose.position_enu_m[2], abs=0.01)
     mask = make_labels(seg, scene.cable_geom_ids).mask

@@ -1,5 +1,7 @@
 """Underwater image formation behaves physically: spectral attenuation, backscatter, lamps, noise."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -37,7 +39,7 @@ def test_red_attenuates_fastest_in_oceanic_water():
 def test_backscatter_grows_with_range_towards_b_inf():
     f = formation("5C")
     adds = [coef(f, z)[1][60, 80] for z in (0.5, 1.5, 5.0, 500.0)]
-    for a, b in zip(adds, adds[1:], strict=False):
+    for a, b in itertools.pairwise(adds):
         assert np.all(b > a)
     np.testing.assert_allclose(adds[-1], 255.0 * np.array(JERLOV["5C"].b_inf_rgb), rtol=1e-3)
 

@@ -91,7 +91,9 @@ def _site_in_root(model: mujoco.MjModel, root: int, name: str) -> np.ndarray | N
     return pos if body == root else None
 
 
-def camera_pose_from_data(model: mujoco.MjModel, data: mujoco.MjData, camera_name: str, altitude_m: float) -> CameraPose:
+def camera_pose_from_data(
+    model: mujoco.MjModel, data: mujoco.MjData, camera_name: str, altitude_m: float
+) -> CameraPose:
     """The TRUE camera pose (needs kinematics, e.g. after mj_forward); `altitude_m` of the camera from truth."""
     cam = data.camera(camera_name)
     return CameraPose(np.array(cam.xpos, float), np.array(cam.xmat, float).reshape(3, 3), float(altitude_m))
@@ -144,7 +146,11 @@ def vehicle_lamps(model: mujoco.MjModel, camera_name: str) -> list[Lamp]:
     root, cam_pos, r_root_cam = _mount_in_root(model, cam_id)
     lamps = []
     for i in range(model.nlight):
-        body, pos, d = int(model.light_bodyid[i]), np.array(model.light_pos[i], float), np.array(model.light_dir[i], float)
+        body, pos, d = (
+            int(model.light_bodyid[i]),
+            np.array(model.light_pos[i], float),
+            np.array(model.light_dir[i], float),
+        )
         while body != root and body != 0:
             r_b = _quat_to_matrix(model.body_quat[body])
             pos, d = r_b @ pos + model.body_pos[body], r_b @ d
@@ -260,7 +266,9 @@ class CameraRenderer:
         self._ctx = None
 
     def _update(self, data: mujoco.MjData) -> None:
-        mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
+        mujoco.mjv_updateScene(
+            self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
+        )
         # One unit directional headlight along the optical axis: the render is then albedo times the
         # cosine of incidence, and the lamps' light path is applied by the image formation from depth.
         # Without image formation the model's own lights are kept.

@@ -70,7 +70,9 @@ def water_type(cfg: WaterConfig, route_depth_m: float | None = None) -> WaterTyp
         name = "II" if deep else "5C"
     wt = JERLOV[name]
     if cfg.backscatter_beta_ratio != 1.0:
-        wt = WaterType(wt.name, wt.beta_d_rgb, wt.b_inf_rgb, tuple(b * cfg.backscatter_beta_ratio for b in wt.beta_d_rgb))
+        wt = WaterType(
+            wt.name, wt.beta_d_rgb, wt.b_inf_rgb, tuple(b * cfg.backscatter_beta_ratio for b in wt.beta_d_rgb)
+        )
     return wt
 
 
@@ -135,7 +137,9 @@ class ImageFormation:
         self._xn = np.ascontiguousarray(np.broadcast_to(xn[None, :], (len(yn), len(xn))))
         self._yn = np.ascontiguousarray(np.broadcast_to(yn[:, None], (len(yn), len(xn))))
         self._ray_norm = np.sqrt(1 + self._xn**2 + self._yn**2).astype(np.float32)
-        self._vignette = (1.0 / self._ray_norm**4).astype(np.float32) if cfg.vignetting else np.ones_like(self._ray_norm)
+        self._vignette = (
+            (1.0 / self._ray_norm**4).astype(np.float32) if cfg.vignetting else np.ones_like(self._ray_norm)
+        )
         # Fixed exposure: a flat seafloor at the mission altitude reads full scale in green at the centre.
         ref = lamp_irradiance(lamps, np.array([0.0, 0.0, -exposure_altitude_m], np.float32), self.beta_d)
         ref_g = float(ref[1]) * float(np.exp(-self.beta_d[1] * exposure_altitude_m)) if lamps else 1.0

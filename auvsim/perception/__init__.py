@@ -1,0 +1,44 @@
+"""Cable detectors behind one interface (image + estimated pose in, Detection or None out) and projection."""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+from auvsim.camera.intrinsics import Intrinsics
+from auvsim.camera.render import CameraFrame, CameraPose
+from auvsim.config import Config
+from auvsim.perception.detector import ImageLine, OpenCVDetector
+from auvsim.perception.oracle import OracleDetector
+from auvsim.perception.projection import (
+    footprint_quad,
+    pixel_cov_to_seafloor,
+    pixel_to_seafloor,
+    seafloor_to_pixel,
+)
+from auvsim.routes import Route
+from auvsim.types import Detection, NavEstimate
+
+
+class Detector(Protocol):
+    def detect(self, frame: CameraFrame, est_pose: CameraPose, nav: NavEstimate) -> Detection | None: ...
+
+
+def make_detector(cfg: Config, route: Route, intr: Intrinsics, scene: Any = None) -> Detector:
+    """The configured detector; the oracle uses the scene's cable exposure when a scene is given."""
+    if cfg.detector.kind == "oracle":
+        exposure = getattr(scene, "cable_exposure", None) if scene is not None else None
+        return OracleDetector(route, intr, cfg.detector, exposure)
+    return OpenCVDetector(intr, cfg.detector, cfg.scene.cable_diameter_m, seed=cfg.run.seed)
+
+
+__all__ = [
+    "Detector",
+    "ImageLine",
+    "OpenCVDetector",
+    "OracleDetector",
+    "footprint_quad",
+    "make_detector",
+    "pixel_cov_to_seafloor",
+    "pixel_to_seafloor",
+    "seafloor_to_pixel",
+]

@@ -1,0 +1,103 @@
+"""The paper's perfect detector: the true camera footprint intersected with the exposed ground-truth cable."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvsim.camera.intrinsics import Intrinsics
+from auvsim.camera.labels import ExposureFn, visible_cable
+from auvsim.camera.render import CameraFrame, CameraPose
+from auvsim.config import DetectorConfig
+from auvsim.metrics import points_in_quad
+from auvsim.perception.projection import footprint_quad, pixel_cov_to_seafloor, pixel_to_seafloor, seafloor_to_pixel
+from auvsim.routes import Route
+from auvsim.types import CableObservation, Detection, NavEstimate
+
+
+class OracleDetector:
+    """No false positives or negatives where the cable is exposed; needs no image.
+
+    It reads only `frame.true_pose` and the route (with the scene's exposure when given): the visible
+    cable samples inside the true footprint are seen through the true camera (their pixels), then
+    placed on the seabed from the ESTIMATED pose, exactly as a perfect image detector would report them.
+    """
+
+    def __init__(
+        self,
+        route: Route,
+        intr: Intrinsics,
+        cfg: DetectorConfig,
+        exposure: ExposureFn | None = None,
+    ) -> None:
+        self.route = route
+        self.intr = intr
+        self.cfg = cfg
+        self._xyz = route.points_enu_m
+        self._visible = visible_cable(route, exposure)
+        self._spacing_m = float(np.median(np.diff(route.arc_m)))
+
+    def visible_in_footprint(self, pose: CameraPose) -> np.ndarray:
+        """Indices of visible route samples inside the footprint of `pose`."""
+        quad = footprint_quad(pose, self.intr)
+        lo, hi = quad.min(axis=0), quad.max(axis=0)
+        xy = self._xyz[:, :2]
+        near = np.flatnonzero(self._visible & np.all((xy >= lo) & (xy <= hi), axis=1))
+        return near[points_in_quad(xy[near], quad)]
+
+    def visible_length_m(self, pose: CameraPose) -> tuple[float, np.ndarray]:
+        """Exact length of visible cable inside the footprint (segments clipped to it) and the clipped midpoints."""
+        quad = footprint_quad(pose, self.intr)
+        if _signed_area(quad) < 0:
+            quad = quad[::-1]
+        lo, hi = quad.min(axis=0) - self._spacing_m, quad.max(axis=0) + self._spacing_m
+        xy = self._xyz[:, :2]
+        near = np.all((xy >= lo) & (xy <= hi), axis=1)
+        # A segment counts as visible when both its samples are (transition zones are resolved per sample).
+        seg = np.flatnonzero(near[:-1] & near[1:] & self._visible[:-1] & self._visible[1:])
+        if len(seg) == 0:
+            return 0.0, np.zeros((0, 2))
+        p0, d = xy[seg], xy[seg + 1] - xy[seg]
+        t_lo, t_hi = np.zeros(len(seg)), np.ones(len(seg))
+        for k in range(4):
+            a, b = quad[k], quad[(k + 1) % 4]
+            n = np.array([-(b - a)[1], (b - a)[0]])  # inward for a counter-clockwise quad
+            f0 = (p0 - a) @ n
+            fd = d @ n
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = -f0 / fd
+            enter, leave = fd > 0, fd < 0
+            t_lo = np.where(enter, np.maximum(t_lo, t), t_lo)
+            t_hi = np.where(leave, np.minimum(t_hi, t), t_hi)
+            t_hi = np.where((fd == 0) & (f0 < 0), -1.0, t_hi)
+        keep = t_hi > t_lo
+        lengths = np.linalg.norm(d, axis=1) * np.clip(t_hi - t_lo, 0.0, None)
+        mids = p0[keep] + (0.5 * (t_lo + t_hi))[keep, None] * d[keep]
+        return float(lengths[keep].sum()), mids
+
+    def detect(self, frame: CameraFrame, est_pose: CameraPose, nav: NavEstimate) -> Detection | None:
+        if frame.true_pose is None:
+            raise ValueError("the oracle detector needs frame.true_pose")
+        length_m, mids = self.visible_length_m(frame.true_pose)
+        if length_m <= 0.0 or length_m < self.cfg.oracle_min_visible_m:
+            return None
+        step = max(1, round(self.cfg.observation_spacing_m / self._spacing_m))
+        sel = np.arange(0, len(mids), step)
+        if sel[-1] != len(mids) - 1:
+            sel = np.append(sel, len(mids) - 1)
+        z_seabed = frame.true_pose.position_enu_m[2] - frame.true_pose.altitude_m
+        pts3 = np.column_stack([mids[sel], np.full(len(sel), z_seabed)])
+        uv = seafloor_to_pixel(pts3, frame.true_pose, self.intr)
+        pts = pixel_to_seafloor(uv, est_pose, self.intr)[:, :2]
+        cov = pixel_cov_to_seafloor(uv, est_pose, self.intr, self.cfg.pixel_sigma_px)
+        direction = None
+        if len(pts) > 1:
+            d = pts[-1] - pts[0]
+            n = float(np.linalg.norm(d))
+            direction = d / n if n > 0 else None
+        obs = CableObservation(nav.t_s, pts, cov, np.asarray(nav.position_cov_m2, float), 1.0, direction)
+        return Detection(obs, None, 1.0, {"kind": "oracle", "n_points": len(pts)})
+
+
+def _signed_area(quad: np.ndarray) -> float:
+    x, y = quad[:, 0], quad[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
