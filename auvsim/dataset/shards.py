@@ -283,7 +283,7 @@ def _run_shard_task(job: ShardJob, limit: int | None = None) -> tuple[int, int]:
 def prepare_output(settings: DatasetSettings) -> None:
     """Create the folder and manifest, or check that an existing one was made with the same settings."""
     out = Path(settings.out_dir)
-    manifest = settings.manifest()
+    manifest = json.loads(json_bytes(settings.manifest()))  # tuples become lists, as in the file
     mpath = out / "manifest.json"
     if mpath.exists():
         try:

@@ -1,0 +1,83 @@
+"""Dataset writers: RLE byte-identical to pycocotools, bboxes, canonical JSON, atomic writes, COCO files that load."""
+
+import json
+
+import numpy as np
+import pytest
+
+from auvsim.dataset.writer import (
+    atomic_write_bytes,
+    coco_dataset,
+    depth_to_png16,
+    encode_png,
+    encode_rle,
+    mask_bbox,
+    read_png,
+)
+
+mask_util = pytest.importorskip("pycocotools.mask")
+
+
+def _masks():
+    rng = np.random.default_rng(3)
+    yield np.zeros((7, 5), np.uint8)
+    yield np.ones((4, 9), np.uint8)
+    for _ in range(60):
+        h, w = (int(v) for v in rng.integers(1, 70, 2))
+        yield (rng.random((h, w)) < rng.random()).astype(np.uint8)
+    big = np.zeros((480, 640), np.uint8)
+    big[:, 300:320] = 1  # long runs exercise multi-group count encoding
+    yield big
+
+
+def test_rle_matches_pycocotools_and_decodes_back():
+    for m in _masks():
+        ours = encode_rle(m)
+        ref = mask_util.encode(np.asfortranarray(m))
+        assert ours["counts"] == ref["counts"].decode()
+        assert ours["size"] == list(ref["size"])
+        back = mask_util.decode({"size": ours["size"], "counts": ours["counts"].encode()})
+        assert np.array_equal(back, m)
+        if m.any():
+            assert mask_bbox(m) == [int(v) for v in mask_util.toBbox(ref)]
+        assert int(mask_util.area(ref)) == int(m.sum())
+
+
+def test_png_round_trip_rgb_and_16_bit(tmp_path):
+    rgb = np.random.default_rng(0).integers(0, 256, (12, 16, 3), dtype=np.uint8)
+    atomic_write_bytes(tmp_path / "a" / "rgb.png", encode_png(rgb))
+    assert np.array_equal(read_png(tmp_path / "a" / "rgb.png"), rgb)
+    d = depth_to_png16(np.array([[1.2345, 70.0], [np.nan, 0.0]]))
+    atomic_write_bytes(tmp_path / "d.png", encode_png(d))
+    assert read_png(tmp_path / "d.png").tolist() == [[1234, 65535], [0, 0]]
+    assert encode_png(rgb) == encode_png(rgb)  # deterministic bytes
+    assert not list(tmp_path.rglob(".*.tmp"))
+
+
+def test_coco_file_loads_with_pycocotools(tmp_path):
+    from pycocotools.coco import COCO
+
+    masks = [np.zeros((20, 30), bool) for _ in range(3)]
+    masks[0][5:9, 2:25] = True
+    masks[2][:, 10:12] = True
+    recs = []
+    for i, m in enumerate(masks):
+        recs.append(
+            {
+                "index": i,
+                "frame_id": f"{i:07d}",
+                "split": "train" if i < 2 else "val",
+                "route": 1,
+                "kind": "inspection",
+                "files": {"image": f"x/{i}.png"},
+                "intrinsics": {"width": 30, "height": 20},
+                "label": {"area_px": int(m.sum()), "bbox_px": mask_bbox(m), "rle": encode_rle(m)},
+            }
+        )
+    path = tmp_path / "train.json"
+    path.write_text(json.dumps(coco_dataset(recs, "train", "t")))
+    coco = COCO(str(path))
+    assert sorted(coco.getImgIds()) == [1, 2]
+    (ann,) = coco.loadAnns(coco.getAnnIds())  # the cable-free frame has no annotation
+    assert np.array_equal(coco.annToMask(ann).astype(bool), masks[0])
+    assert ann["area"] == 4 * 23
