@@ -1,0 +1,136 @@
+"""Guidance and control from estimates only: integral LOS with crab compensation, speed, heading, altitude, pitch."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvsim.vehicle.params import ControlGains
+
+
+@dataclass(frozen=True)
+class GuidanceTarget:
+    """Follow the line from start to end (and beyond it, until a new target) at a speed and altitude."""
+
+    start_xy_enu_m: tuple[float, float] | np.ndarray
+    end_xy_enu_m: tuple[float, float] | np.ndarray
+    speed_mps: float = 0.25
+    altitude_m: float = 1.5
+
+
+@dataclass
+class ControlInput:
+    """What the controller knows (all from sensors / the navigation estimate)."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+    pitch_rad: float
+    u_ground_mps: float  # DVL bottom track, body frame
+    v_ground_mps: float
+    w_ground_mps: float
+    u_water_mps: float  # DVL water track surge
+    q_radps: float
+    r_radps: float
+    altitude_m: float  # filtered DVL altitude, nan without bottom lock
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Controller:
+    """Produces the desired body wrench [X, Y, Z, K, M, N] each control tick."""
+
+    def __init__(self, gains: ControlGains, mass_diag: np.ndarray, d_lin: np.ndarray, x_uu: float, dt_s: float):
+        self.g = gains
+        self.m = np.asarray(mass_diag, float)
+        self.d_lin = np.asarray(d_lin, float)
+        self.x_uu = x_uu
+        self.dt = dt_s
+        self.target: GuidanceTarget | None = None
+        self.hold_heading_rad = 0.0
+        self.reset()
+
+    def reset(self, heading_rad: float = 0.0) -> None:
+        self.e_int = 0.0
+        self.crab_rad = 0.0
+        self.r_int = 0.0
+        self.u_int = 0.0
+        self.w_int = 0.0
+        self.alt_f = math.nan
+        self.last_alt = math.nan
+        self.hold_heading_rad = heading_rad
+        self.info: dict[str, float] = {}
+
+    def set_target(self, target: GuidanceTarget) -> None:
+        # The integral state belongs to one line: the current's side relative to the line changes per leg.
+        self.e_int = 0.0
+        self.target = target
+        sx, sy = float(target.start_xy_enu_m[0]), float(target.start_xy_enu_m[1])
+        ex, ey = float(target.end_xy_enu_m[0]), float(target.end_xy_enu_m[1])
+        self._line = (sx, sy, ex, ey, math.atan2(ey - sy, ex - sx), math.hypot(ex - sx, ey - sy))
+
+    def cross_track_m(self, x: float, y: float) -> float:
+        """Signed distance to the target line, positive to its left."""
+        sx, sy, _, _, ang, _ = self._line
+        return -(x - sx) * math.sin(ang) + (y - sy) * math.cos(ang)
+
+    def compute(self, z: ControlInput, default_speed_mps: float, default_altitude_m: float) -> np.ndarray:
+        g, dt, m = self.g, self.dt, self.m
+        tgt = self.target
+        speed_d = default_speed_mps if tgt is None else tgt.speed_mps
+        alt_d = default_altitude_m if tgt is None else tgt.altitude_m
+        # Crab angle from the bottom-track velocity (course minus heading), low-pass filtered.
+        ground = math.hypot(z.u_ground_mps, z.v_ground_mps)
+        if ground > 0.05:
+            beta = math.atan2(z.v_ground_mps, z.u_ground_mps)
+            self.crab_rad += min(dt / g.crab_filter_time_s, 1.0) * _wrap(beta - self.crab_rad)
+        if tgt is None:
+            psi_d = self.hold_heading_rad
+            e = 0.0
+            speed_d = 0.0
+        else:
+            sx, sy, ex, ey, ang, length = self._line
+            if length < 1e-3:
+                ang = math.atan2(ey - z.y_m, ex - z.x_m)
+                e = 0.0
+            else:
+                e = self.cross_track_m(z.x_m, z.y_m)
+            la = g.lookahead_m
+            ei = e + g.los_integral_gain * self.e_int
+            chi_d = ang - math.atan(ei / la)
+            self.e_int += dt * la * e / (la * la + ei * ei)
+            psi_d = _wrap(chi_d - self.crab_rad)
+        err = _wrap(psi_d - z.heading_rad)
+        # Slow down while turning hard so corners stay tight.
+        speed_d *= min(1.0, max(0.2, math.cos(err)))
+        r_d = max(-g.max_yaw_rate_radps, min(g.max_yaw_rate_radps, g.heading_gain_per_s * err))
+        er = r_d - z.r_radps
+        self.r_int = max(-0.5, min(0.5, self.r_int + dt * er))
+        yaw_n = m[5] * (g.yaw_rate_bandwidth_radps * er + g.yaw_rate_integral_per_s * self.r_int) + self.d_lin[5] * r_d
+        eu = speed_d - z.u_water_mps
+        self.u_int = max(-1.0, min(1.0, self.u_int + dt * eu))
+        surge_n = (
+            m[0] * (g.speed_bandwidth_radps * eu + g.speed_integral_per_s * self.u_int)
+            + self.d_lin[0] * math.exp(-3.0 * speed_d) * speed_d
+            + self.x_uu * speed_d * abs(speed_d)
+        )
+        # Altitude: filter the DVL altitude; without lock, descend (or climb if last seen too close).
+        if math.isnan(z.altitude_m):
+            w_d = 0.5 * g.max_heave_mps * (1.0 if (self.last_alt == self.last_alt and self.last_alt < 1.0) else -1.0)
+        else:
+            if self.alt_f != self.alt_f:
+                self.alt_f = z.altitude_m
+            self.alt_f += min(dt / g.altitude_filter_time_s, 1.0) * (z.altitude_m - self.alt_f)
+            self.last_alt = self.alt_f
+            w_d = max(-g.max_heave_mps, min(g.max_heave_mps, g.altitude_gain_per_s * (alt_d - self.alt_f)))
+        ew = w_d - z.w_ground_mps
+        self.w_int = max(-2.0, min(2.0, self.w_int + dt * ew))
+        heave_n = m[2] * (g.heave_bandwidth_radps * ew + g.heave_integral_per_s * self.w_int) + self.d_lin[2] * w_d
+        wn = g.pitch_natural_radps
+        pitch_nm = -m[4] * (wn * wn * z.pitch_rad + 2.0 * g.pitch_damping_ratio * wn * z.q_radps)
+        self.info = {"cross_track_m": e, "heading_cmd_rad": psi_d, "crab_rad": self.crab_rad, "w_cmd_mps": w_d}
+        return np.array([surge_n, 0.0, heave_n, 0.0, pitch_nm, yaw_n])

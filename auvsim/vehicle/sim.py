@@ -1,0 +1,357 @@
+"""VehicleSim: the AUV in a MuJoCo model, Fossen forces and control at a fixed rate with physics substeps."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from auvsim.config import RunConfig, VehicleConfig
+from auvsim.errors import ConfigError
+from auvsim.types import NavEstimate, TruthState
+from auvsim.vehicle.control import ControlInput, Controller, GuidanceTarget
+from auvsim.vehicle.hydro import FossenHydro, etd_factors
+from auvsim.vehicle.navigation import DeadReckoningEKF, DriftModel, NavSensors, TerrainCache
+from auvsim.vehicle.params import VehicleParams, VehicleParamsError
+from auvsim.vehicle.thrusters import ThrusterSet
+
+
+def whole_multiple(period_s: float, dt_s: float, what: str) -> int:
+    """Number of physics steps in `period_s`; raises ConfigError unless it is a whole number >= 1."""
+    k = round(period_s / dt_s)
+    if k < 1 or abs(k * dt_s - period_s) > 1e-9 * max(1.0, period_s):
+        raise ConfigError(
+            f"{what}: its period {period_s:g} s is not a whole multiple of run.physics_dt_s = {dt_s:g} s "
+            f"(choose rates whose period is k * physics_dt_s, e.g. {1.0 / (max(k, 1) * dt_s):g} Hz)"
+        )
+    return k
+
+
+def quat_to_mat(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
+    """Row-major body-to-world rotation from a unit quaternion."""
+    return (
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    )  # fmt: skip
+
+
+def quat_to_rpy(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """ZYX Euler angles (roll, pitch, yaw) of the body; yaw from ENU east, counter-clockwise."""
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+class VehicleSim:
+    """One AUV: hydrodynamics, thrusters, sensors, navigation and control around a MuJoCo model.
+
+    Hydrodynamics and control run every `run.control_hz`, navigation every `run.nav_hz`; between ticks the
+    forces are held in `xfrc_applied` and MuJoCo takes `nstep` physics steps (Python per physics step
+    costs ~7x the step). The held force uses exponential-Euler factors for the damping, the mean thrust of
+    the first-order thruster response and the restoring force at the mid-hold attitude, so the hold is
+    stable and accurate at 10 Hz.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        params: VehicleParams,
+        vehicle_cfg: VehicleConfig,
+        run_cfg: RunConfig,
+        rng: np.random.Generator,
+        *,
+        prefix: str = "",
+        terrain_height_m: Callable | None = None,
+        seabed_depth_m: float = 0.0,
+    ):
+        self.model, self.data, self.params = model, data, params
+        self.cfg, self.run_cfg, self.rng = vehicle_cfg, run_cfg, rng
+        self.prefix = prefix
+        self.seabed_depth_m = float(seabed_depth_m)
+        dt = run_cfg.physics_dt_s
+        self.k_ctrl = whole_multiple(1.0 / run_cfg.control_hz, dt, f"run.control_hz = {run_cfg.control_hz:g}")
+        self.k_nav = whole_multiple(1.0 / run_cfg.nav_hz, dt, f"run.nav_hz = {run_cfg.nav_hz:g}")
+        self.dt = dt
+        self.hold_s = self.k_ctrl * dt
+        # MuJoCo's fluid model has no buoyancy and no added-mass acceleration: switch it off, Fossen replaces it.
+        model.opt.timestep = dt
+        model.opt.density = 0.0
+        model.opt.viscosity = 0.0
+        try:
+            body = model.body(prefix + params.body)
+            joint = model.joint(prefix + params.joint)
+        except KeyError as exc:
+            raise VehicleParamsError(
+                f"{params.path}: body {prefix + params.body!r} / joint {prefix + params.joint!r} not in the model ({exc})"
+            ) from None
+        self.body_id = body.id
+        self.qa = int(joint.qposadr[0])
+        self.da = int(joint.dofadr[0])
+        mass = float(model.body_mass[body.id])
+        inertia = np.array(model.body_inertia[body.id])
+        ipos = np.array(model.body_ipos[body.id])
+        rb = params.rigid_body
+        if not np.allclose(model.body_iquat[body.id], [1, 0, 0, 0], atol=1e-6):
+            raise VehicleParamsError(f"{params.mjcf}: body {params.body!r} inertia must be aligned with the body axes")
+        for name, got, want in (
+            ("mass_kg", [mass], [rb.mass_kg]),
+            ("inertia_cg_kgm2", inertia, rb.inertia_cg_kgm2),
+            ("cg_body_m", ipos, rb.cg_body_m),
+        ):
+            if not np.allclose(got, want, rtol=1e-3, atol=1e-6):
+                raise VehicleParamsError(
+                    f"{params.path}: rigid_body.{name} = {list(want)} but the MJCF body has {np.round(got, 6).tolist()}; "
+                    "make the JSON and the MJCF agree"
+                )
+        self.g_mps2 = float(np.linalg.norm(model.opt.gravity))
+        self.hydro = FossenHydro(params, mass, inertia, self.g_mps2)
+        positions = []
+        for t in params.thrusters:
+            try:
+                site = model.site(prefix + t.site)
+            except KeyError:
+                raise VehicleParamsError(f"{params.path}: thruster site {prefix + t.site!r} not in the model") from None
+            if int(model.site_bodyid[site.id]) != body.id:
+                raise VehicleParamsError(f"{params.path}: thruster site {t.site!r} is not on body {params.body!r}")
+            positions.append(np.array(model.site_pos[site.id]))
+        self.thrusters = ThrusterSet(params.thrusters, np.array(positions), self.hold_s)
+        try:
+            self.dvl_pos_body = tuple(float(v) for v in model.site(prefix + params.sensors.dvl_site).pos)
+        except KeyError:
+            raise VehicleParamsError(f"{params.path}: DVL site {prefix + params.sensors.dvl_site!r} not in the model") from None
+        self.controller = Controller(
+            params.control, self.hydro.mdiag, self.hydro.d_lin, self.hydro.x_uu, self.hold_s
+        )
+        drift = DriftModel.from_drift(vehicle_cfg.nav_drift_frac, params.sensors.heading_share_of_drift)
+        self.sensors = NavSensors(params.sensors, drift, rng)
+        self.ekf = DeadReckoningEKF(params.sensors, drift)
+        self.terrain = TerrainCache(terrain_height_m)
+        self.current_mean_enu = tuple(float(c) for c in vehicle_cfg.current_enu_mps)
+        if len(self.current_mean_enu) != 3:
+            raise ConfigError(f"vehicle.current_enu_mps = {vehicle_cfg.current_enu_mps!r}: expected [east, north, up]")
+        self._m_rb = self.hydro.m_rb
+        self._m_inv = self.hydro.m_inv
+        self._qpos = data.qpos[self.qa : self.qa + 7]
+        self._qvel = data.qvel[self.da : self.da + 6]
+        self.usbl_fixes = 0
+        self.step_count = 0
+        # A body wrench [X, Y, Z, K, M, N] at the origin that replaces control + thrusters (tests, experiments).
+        self.open_loop_wrench: list[float] | None = None
+        self.info: dict[str, object] = {}
+        self.reset(np.array(data.qpos[self.qa : self.qa + 3]), 0.0)
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def t_s(self) -> float:
+        return self.step_count * self.dt
+
+    def reset(self, position_enu_m, heading_rad: float) -> None:
+        """Place the vehicle at rest; the navigation estimate starts with an error of `start_sigma_m`."""
+        pos = np.asarray(position_enu_m, float).reshape(3)
+        d = self.data
+        d.qpos[self.qa : self.qa + 3] = pos
+        d.qpos[self.qa + 3 : self.qa + 7] = (math.cos(heading_rad / 2), 0.0, 0.0, math.sin(heading_rad / 2))
+        d.qvel[self.da : self.da + 6] = 0.0
+        d.xfrc_applied[self.body_id] = 0.0
+        mujoco.mj_forward(self.model, d)
+        self.step_count = 0
+        self.thrusters.reset()
+        self.controller.reset(heading_rad)
+        self.controller.target = None
+        self.sensors.draw_errors()
+        sigma0 = self.cfg.start_sigma_m
+        est0 = pos[:2] + self.rng.normal(0.0, sigma0, 2) if sigma0 > 0 else pos[:2]
+        self.ekf.reset(est0, sigma0)
+        self._nav_started = False
+        self.transceiver_xy = (float(pos[0]), float(pos[1]))
+        self._next_usbl_s = self.cfg.usbl_interval_s if self.cfg.usbl_interval_s > 0 else math.inf
+        sv = self.cfg.current_variation_mps
+        self._current_var = [float(x) for x in self.rng.normal(0.0, sv, 2)] if sv > 0 else [0.0, 0.0]
+        self._meas: dict[str, object] = {}
+        self._ctrl_in: ControlInput | None = None
+        q = self._qpos.tolist()
+        self._nav_tick(q, self._qvel.tolist(), quat_to_mat(q[3], q[4], q[5], q[6]))
+
+    def set_target(self, target: GuidanceTarget) -> None:
+        self.controller.set_target(target)
+
+    def advance(self, duration_s: float) -> None:
+        """Simulate `duration_s` (a whole number of physics steps)."""
+        n = round(duration_s / self.dt)
+        if n < 0 or abs(n * self.dt - duration_s) > 1e-9 * max(1.0, duration_s):
+            raise ValueError(f"advance({duration_s!r}): not a whole number of physics steps of {self.dt:g} s")
+        end = self.step_count + n
+        kc, kn = self.k_ctrl, self.k_nav
+        model, data = self.model, self.data
+        while self.step_count < end:
+            s = self.step_count
+            nav_due = s % kn == 0 and s > 0
+            ctrl_due = s % kc == 0
+            if nav_due or ctrl_due:
+                q = self._qpos.tolist()
+                v = self._qvel.tolist()
+                rm = quat_to_mat(q[3], q[4], q[5], q[6])
+                if nav_due:
+                    self._nav_tick(q, v, rm)
+                if ctrl_due:
+                    self._control_tick(q, v, rm)
+            nxt = min((s // kc + 1) * kc, (s // kn + 1) * kn, end)
+            mujoco.mj_step(model, data, nstep=nxt - s)
+            self.step_count = nxt
+
+    def truth(self) -> TruthState:
+        """Ground truth (simulator, renderer and metrics only)."""
+        q = self._qpos.tolist()
+        v = self._qvel.tolist()
+        rm = quat_to_mat(*q[3:])
+        vb = _mul_t(rm, v[0], v[1], v[2])
+        return TruthState(
+            t_s=self.t_s,
+            position_enu_m=np.array(q[:3]),
+            rpy_rad=np.array(quat_to_rpy(*q[3:])),
+            velocity_body_mps=np.array(vb),
+            altitude_m=self._true_altitude(q, rm),
+        )
+
+    def nav(self) -> NavEstimate:
+        """The navigation estimate: what the autonomy may use."""
+        m = self._meas
+        ekf = self.ekf
+        depth = float(m["depth_m"])
+        rpy = m["rpy"]
+        return NavEstimate(
+            t_s=self.t_s,
+            position_enu_m=np.array([ekf.x[0], ekf.x[1], self.seabed_depth_m - depth]),
+            rpy_rad=np.array([rpy[0], rpy[1], ekf.heading(rpy[2])]),
+            velocity_body_mps=np.array(m["vel_body"]),
+            altitude_m=float(m["altitude_m"]),
+            depth_m=depth,
+            position_cov_m2=ekf.p[:2, :2].copy(),
+            distance_travelled_m=ekf.distance_m,
+        )
+
+    def current_enu_mps(self) -> tuple[float, float, float]:
+        c = self.current_mean_enu
+        return (c[0] + self._current_var[0], c[1] + self._current_var[1], c[2])
+
+    # ------------------------------------------------------------------ ticks
+    def _true_altitude(self, q, rm) -> float:
+        px, py, pz = self.dvl_pos_body
+        x = q[0] + rm[0] * px + rm[1] * py + rm[2] * pz
+        y = q[1] + rm[3] * px + rm[4] * py + rm[5] * pz
+        z = q[2] + rm[6] * px + rm[7] * py + rm[8] * pz
+        return z - self.terrain(x, y)
+
+    def _nav_tick(self, q: list, v: list, rm: tuple) -> None:
+        vb = _mul_t(rm, v[0], v[1], v[2])
+        cw = self.current_enu_mps()
+        cb = _mul_t(rm, *cw)
+        sen = self.sensors
+        vel, water_u, alt = sen.dvl(vb, (vb[0] - cb[0], vb[1] - cb[1], vb[2] - cb[2]), self._true_altitude(q, rm))
+        rpy_m, rates = sen.ahrs(quat_to_rpy(q[3], q[4], q[5], q[6]), (v[3], v[4], v[5]))
+        depth = sen.depth(self.seabed_depth_m - q[2])
+        ekf = self.ekf
+        dt_nav = self.k_nav * self.dt if self._nav_started else 0.0
+        self._nav_started = True
+        ekf.predict(dt_nav, vel, rpy_m, vel is not None)
+        t = self.t_s
+        if t >= self._next_usbl_s:
+            fix, sigma = sen.usbl(q, self.seabed_depth_m - q[2], self.transceiver_xy)
+            ekf.update_position(fix, sigma)
+            self.usbl_fixes += 1
+            self._next_usbl_s += self.cfg.usbl_interval_s
+        k = 1.0 / (1.0 + ekf.x[3])
+        if vel is not None:
+            vel_b = (vel[0] * k, vel[1] * k, vel[2] * k)
+        else:
+            prev = self._meas.get("vel_body", (0.0, 0.0, 0.0))
+            vel_b = prev
+        self._meas = {"rpy": rpy_m, "depth_m": depth, "altitude_m": alt, "vel_body": vel_b, "rates": rates}
+        self._ctrl_in = ControlInput(
+            x_m=float(ekf.x[0]),
+            y_m=float(ekf.x[1]),
+            heading_rad=ekf.heading(rpy_m[2]),
+            pitch_rad=rpy_m[1],
+            u_ground_mps=vel_b[0],
+            v_ground_mps=vel_b[1],
+            w_ground_mps=vel_b[2],
+            u_water_mps=water_u,
+            q_radps=rates[1],
+            r_radps=rates[2],
+            altitude_m=alt,
+        )
+
+    def _control_tick(self, q: list, v: list, rm: tuple) -> None:
+        h = self.hold_s
+        # Slow random current variation: first-order Gauss-Markov per horizontal axis.
+        sv = self.cfg.current_variation_mps
+        if sv > 0:
+            a = math.exp(-h / self.cfg.current_time_constant_s)
+            n = self.rng.normal(0.0, sv * math.sqrt(1 - a * a), 2)
+            self._current_var[0] = a * self._current_var[0] + n[0]
+            self._current_var[1] = a * self._current_var[1] + n[1]
+        if self.open_loop_wrench is not None:
+            tau_thr = self.open_loop_wrench
+        else:
+            wrench = self.controller.compute(self._ctrl_in, self.cfg.speed_mps, self.cfg.altitude_m)
+            cmd = self.thrusters.allocate(wrench)
+            tau_thr = self.thrusters.step(cmd)
+        self.apply_forces(tau_thr, q, v, rm)
+
+    def apply_forces(self, tau_thrust_body, q: list | None = None, v: list | None = None, rm=None) -> np.ndarray:
+        """Compute Fossen's forces for the current state and hold them in xfrc_applied for one control period."""
+        h = self.hold_s
+        if q is None:
+            q = self._qpos.tolist()
+            v = self._qvel.tolist()
+            rm = quat_to_mat(q[3], q[4], q[5], q[6])
+        u, vv, w = _mul_t(rm, v[0], v[1], v[2])
+        p, qq, r = v[3], v[4], v[5]
+        nu = (u, vv, w, p, qq, r)
+        gx, gy, gz = -rm[6], -rm[7], -rm[8]
+        # Gravity direction at mid-hold: d/dt (R^T e) = -omega x (R^T e).
+        hh = 0.5 * h
+        gmx = gx - hh * (qq * gz - r * gy)
+        gmy = gy - hh * (r * gx - p * gz)
+        gmz = gz - hh * (p * gy - qq * gx)
+        cb = _mul_t(rm, *self.current_enu_mps())
+        hyd = self.hydro
+        tau_h, info = hyd.forces(nu, (gmx, gmy, gmz), cb)
+        crb = hyd.crb_times_nu(nu)
+        total = np.array([a + b - c for a, b, c in zip(tau_h, tau_thrust_body, crb, strict=True)])
+        acc = self._m_inv @ total
+        acc *= etd_factors(info["rates"], h)
+        f = (self._m_rb @ acc).tolist()
+        # MuJoCo applies the weight itself (at the CG): take it out of the held force.
+        wn = hyd.weight_n
+        rgx, rgy, rgz = hyd.r_g
+        wx, wy, wz = wn * gmx, wn * gmy, wn * gmz
+        fx, fy, fz = f[0] + crb[0] - wx, f[1] + crb[1] - wy, f[2] + crb[2] - wz
+        mx = f[3] + crb[3] - (rgy * wz - rgz * wy)
+        my = f[4] + crb[4] - (rgz * wx - rgx * wz)
+        mz = f[5] + crb[5] - (rgx * wy - rgy * wx)
+        # Moment about the CG (xfrc_applied acts at the CoM), then to world.
+        mx, my, mz = mx - (rgy * fz - rgz * fy), my - (rgz * fx - rgx * fz), mz - (rgx * fy - rgy * fx)
+        self.data.xfrc_applied[self.body_id] = (
+            rm[0] * fx + rm[1] * fy + rm[2] * fz,
+            rm[3] * fx + rm[4] * fy + rm[5] * fz,
+            rm[6] * fx + rm[7] * fy + rm[8] * fz,
+            rm[0] * mx + rm[1] * my + rm[2] * mz,
+            rm[3] * mx + rm[4] * my + rm[5] * mz,
+            rm[6] * mx + rm[7] * my + rm[8] * mz,
+        )
+        return acc
+
+
+def _mul_t(rm: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
+    """R^T [x, y, z] for a row-major R."""
+    return (
+        rm[0] * x + rm[3] * y + rm[6] * z,
+        rm[1] * x + rm[4] * y + rm[7] * z,
+        rm[2] * x + rm[5] * y + rm[8] * z,
+    )
