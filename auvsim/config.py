@@ -104,6 +104,9 @@ class VehicleConfig:
     altitude_m: float = knob(1.5, lo=0.3, hi=20.0, doc="altitude set point above the seabed")
     current_enu_mps: list = knob([0.0, 0.0, 0.0], doc="constant ocean current (east, north, up)")
     current_variation_mps: float = knob(0.0, lo=0.0, hi=2.0, doc="std of the slow random current variation")
+    current_time_constant_s: float = knob(
+        600.0, lo=1.0, hi=1e6, doc="correlation time of the current variation (first-order Gauss-Markov)"
+    )
     nav_drift_frac: float = knob(0.005, lo=0.0, hi=0.1, doc="1-sigma horizontal drift per distance travelled")
     start_sigma_m: float = knob(0.5, lo=0.0, hi=1000.0, doc="1-sigma of the start position")
     usbl_interval_s: float = knob(0.0, lo=0.0, hi=3600.0, doc="USBL fix interval; 0 disables")
