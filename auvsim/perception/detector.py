@@ -59,13 +59,10 @@ class OpenCVDetector:
         cfg = self.cfg
         img = cv2.GaussianBlur(self.preprocess(rgb), (5, 5), 1.0)
         h, w = img.shape
-        gx = cv2.Sobel(img, cv2.CV_16S, 1, 0)
-        gy = cv2.Sobel(img, cv2.CV_16S, 0, 1)
-        mag = cv2.convertScaleAbs(
-            cv2.add(cv2.convertScaleAbs(gx), cv2.convertScaleAbs(gy), dtype=cv2.CV_16U), alpha=0.5
-        )
-        otsu, _ = cv2.threshold(mag, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-        high = max(2.0 * float(otsu), cfg.canny_min_high)  # mag was halved to fit uint8
+        # Otsu-Canny: the Otsu threshold of the equalised image is the high hysteresis threshold (and half
+        # of it the low one); the sediment texture CLAHE amplifies stays below it, the cable's edges do not.
+        otsu, _ = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        high = max(float(otsu), cfg.canny_min_high)
         edges = cv2.Canny(img, 0.5 * high, high)
         min_len = cfg.min_line_frac * min(h, w)
         segs = cv2.HoughLinesP(edges, 1, np.pi / 180, cfg.hough_votes, minLineLength=min_len, maxLineGap=6)

@@ -33,12 +33,15 @@ class _Cell:
     fp: int = 0
     fn: int = 0
     tn: int = 0
+    fp_neg: int = 0  # false detections on frames without visible cable (the FPR numerator)
+    n_pos: int = 0
+    n_neg: int = 0
     lateral_m: list = dataclasses.field(default_factory=list)
     heading_deg: list = dataclasses.field(default_factory=list)
     ms: list = dataclasses.field(default_factory=list)
 
     def row(self) -> dict[str, Any]:
-        pos, neg = self.tp + self.fn, self.fp + self.tn
+        pos, neg = self.n_pos, self.n_neg
         det = self.tp + self.fp
         prec = self.tp / det if det else float("nan")
         rec = self.tp / pos if pos else float("nan")
@@ -51,7 +54,7 @@ class _Cell:
             "precision": prec,
             "recall": rec,
             "f1": f1,
-            "fpr": self.fp / (self.fp + self.tn) if (self.fp + self.tn) else float("nan"),
+            "fpr": self.fp_neg / neg if neg else float("nan"),
             "lateral_err_median_m": float(np.median(lat)) if len(lat) else float("nan"),
             "lateral_err_p90_m": float(np.percentile(lat, 90)) if len(lat) else float("nan"),
             "heading_err_median_deg": float(np.median(hd)) if len(hd) else float("nan"),
@@ -176,6 +179,8 @@ def evaluate_detector(
                         det = detector.detect(frame, pose, nav)
                         cell.ms.append(1e3 * (time.perf_counter() - t0))
                         positive = labels.visible_px >= MIN_VISIBLE_PX
+                        cell.n_pos += int(positive)
+                        cell.n_neg += int(not positive)
                         if det is None:
                             cell.fn += int(positive)
                             cell.tn += int(not positive)
@@ -190,6 +195,7 @@ def evaluate_detector(
                         else:
                             cell.fp += 1
                             cell.fn += int(positive)
+                            cell.fp_neg += int(not positive)
     rows = []
     for (water, cond), cell in cells.items():
         rows.append({"detector": kind, "water": water, "condition": cond, **cell.row()})
