@@ -194,6 +194,9 @@ class MapperConfig:
         0.95, lo=0.0, hi=0.999, doc="fraction of the prior variance that is one survey offset shared by all nodes"
     )
     relinearize_threshold: float = knob(0.01, lo=1e-6, hi=10.0, doc="ISAM2 relinearisation threshold [m]")
+    gate_sigma: float = knob(
+        5.0, lo=0.0, hi=1000.0, doc="reject a detected point this many innovation sigmas off the map (0 = off)"
+    )
     prior_correlation_m: float = knob(
         100.0, lo=1.0, hi=1e5, doc="along-route correlation length of the prior's local (non-shared) error"
     )

@@ -80,6 +80,9 @@ class Posterior:
     normal_sigma_m: np.ndarray  # (N,) 1-sigma (absolute)
     relative_sigma_m: np.ndarray  # (N,) 1-sigma relative to the vehicle's current estimate
     t_s: float = 0.0
+    # The same cable in the survey (world) frame, to which `normal_sigma_m` refers; `normal_mean_m`
+    # is where the vehicle's navigation will find it (shifted by the estimated navigation error).
+    world_mean_m: np.ndarray | None = None
 
     @property
     def bound_3sigma_m(self) -> np.ndarray:

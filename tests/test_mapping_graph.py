@@ -1,0 +1,223 @@
+"""GraphSLAM cable mapper: paper Figs. 3-4 behaviour, consistency, robustness and the catenary envelope."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from auvsim.cable_frame import CableFrame
+from auvsim.config import DisplacementConfig, MapperConfig
+from auvsim.errors import ConfigError
+from auvsim.mapping import CableMapper, catenary_envelope, envelope_from_config, plot_posterior
+from auvsim.mapping.synthetic import tracking_stream, truth_normal_at
+from auvsim.routes import PriorMap, make_prior, reference_route
+from auvsim.types import CableObservation, NavEstimate
+
+
+def _straight_prior(length_m: float = 60.0, sigma_m: float = 5.0) -> PriorMap:
+    x = np.arange(0.0, length_m + 1e-9, 1.0)
+    pts = np.column_stack([x, np.zeros_like(x)])
+    return PriorMap(pts, np.full(len(x), sigma_m), CableFrame.from_points(pts), "high", 0.0, 3 * sigma_m)
+
+
+def _nav(x: float, y: float, dist: float = 0.0, sigma: float = 0.05) -> NavEstimate:
+    return NavEstimate(
+        t_s=dist,
+        position_enu_m=np.array([x, y, -100.0]),
+        rpy_rad=np.zeros(3),
+        velocity_body_mps=np.zeros(3),
+        altitude_m=2.0,
+        depth_m=98.0,
+        position_cov_m2=sigma**2 * np.eye(2),
+        distance_travelled_m=dist,
+    )
+
+
+def _obs(points: np.ndarray, nav: NavEstimate, det_sigma: float = 0.05) -> CableObservation:
+    pts = np.asarray(points, float).reshape(-1, 2)
+    return CableObservation(
+        t_s=nav.t_s,
+        points_enu_m=pts,
+        detection_cov_m2=np.repeat((det_sigma**2 * np.eye(2))[None], len(pts), axis=0),
+        nav_cov_m2=nav.position_cov_m2,
+    )
+
+
+def _station_normal(mapper: CableMapper, x: float) -> int:
+    return int(np.argmin(np.abs(mapper.along_m - mapper.frame.to_cable(np.array([x, 0.0]))[0])))
+
+
+def test_fig3_five_observations_move_whole_path_and_nodes_still_shift():
+    prior = _straight_prior()
+    m = CableMapper(prior, MapperConfig())
+    side = 6.0
+    for k, x in enumerate([10.0, 12.0, 14.0, 16.0, 18.0]):
+        nav = _nav(x, side, dist=2.0 * k)
+        # Observed cable bends slightly: individual node shifts on top of the common offset.
+        m.add_observation(_obs([[x, side + 0.1 * k]], nav), nav)
+    post = m.update(_nav(18.0, side, 8.0))
+    mean = post.world_mean_m
+    # The whole path moves to the positive normal, far from the observations too.
+    assert np.all(mean > 0.5 * side)
+    far = mean[_station_normal(m, 55.0)]
+    assert far > 0.8 * side
+    # Individual nodes shift: the observed stretch follows the observed bend.
+    i10, i18 = _station_normal(m, 10.0), _station_normal(m, 18.0)
+    assert mean[i18] - mean[i10] == pytest.approx(0.4, abs=0.1)
+
+
+def test_fig4_one_observation_pulls_posterior_and_sigma_follows_envelope():
+    prior = _straight_prior(length_m=100.0, sigma_m=5.0)
+    cfg = MapperConfig()
+    m = CableMapper(prior, cfg)
+    truth_y = 4.0
+    nav = _nav(50.0, truth_y, dist=0.0)
+    m.add_observation(_obs([[50.0, truth_y]], nav), nav)
+    post = m.update(nav)
+    j = _station_normal(m, 50.0)
+    assert post.world_mean_m[j] == pytest.approx(truth_y, abs=0.1)
+    assert post.normal_sigma_m[j] < 0.1 * prior.sigma_m[0]
+    d = np.abs(post.along_m - post.along_m[j])
+    right = post.normal_sigma_m[j:]
+    assert np.all(np.diff(right) >= -1e-9), "sigma grows with distance from the observation"
+    env = envelope_from_config(d, cfg) / 3.0
+    assert np.all(post.normal_sigma_m <= np.sqrt(post.normal_sigma_m[j] ** 2 + env**2) + 1e-9)
+    assert np.all(post.normal_sigma_m <= prior.sigma_m[0] + 1e-9)
+    # Saturation: far away the sigma stops growing at the prior level (survey offset learnt).
+    assert post.normal_sigma_m[-1] == pytest.approx(post.normal_sigma_m[-5], rel=1e-3)
+    assert post.normal_sigma_m[-1] > 10 * post.normal_sigma_m[j]
+
+
+def test_fig4_without_shared_offset_saturates_exactly_at_prior():
+    prior = _straight_prior(length_m=100.0, sigma_m=2.0)
+    m = CableMapper(prior, MapperConfig(shared_offset_frac=0.0))
+    nav = _nav(50.0, 1.0)
+    m.add_observation(_obs([[50.0, 1.0]], nav), nav)
+    post = m.update(nav)
+    assert post.normal_sigma_m[0] == pytest.approx(2.0, rel=1e-6)
+    assert post.normal_sigma_m[50] < 0.2
+
+
+def test_catenary_envelope_shape_and_parameters():
+    d = np.linspace(0.0, 500.0, 501)
+    e = catenary_envelope(d, 8.0, 0.6, 2000.0, 15.0, saturation_m=50.0)
+    assert e[0] == 0.0 and np.all(np.diff(e) >= 0) and e.max() == pytest.approx(50.0)
+    # More tension: a stiffer cable wanders less; more friction lets it hold tighter curves.
+    no_psi = catenary_envelope(100.0, 8.0, 0.6, 2000.0, 0.0)
+    assert catenary_envelope(100.0, 8.0, 0.6, 8000.0, 0.0) < no_psi < catenary_envelope(100.0, 8.0, 1.2, 2000.0, 0.0)
+    a = 2000.0 / (0.6 * 8.0)
+    assert no_psi == pytest.approx(a * (np.cosh(100.0 / a) - 1.0))
+    assert catenary_envelope(1.0, lay_tension_n=0.0, saturation_m=7.0) == 7.0
+
+
+def _burst_run(loss: str, burst: bool, gate: float = 0.0) -> np.ndarray:
+    prior = _straight_prior(length_m=60.0, sigma_m=5.0)
+    m = CableMapper(prior, MapperConfig(robust_loss=loss, gate_sigma=gate))
+    dist = 0.0
+    for k, x in enumerate(np.arange(5.0, 40.0, 0.5)):
+        nav = _nav(x, 0.3, dist)
+        false = 20.0 <= x < 25.0
+        if false and burst:  # the detector locks onto something 8 m off the cable for 10 frames
+            m.add_observation(_obs([[x - 0.4, 8.3], [x, 8.3], [x + 0.4, 8.3]], nav), nav)
+        elif not false:
+            m.add_observation(_obs([[x - 0.4, 0.3], [x, 0.3], [x + 0.4, 0.3]], nav), nav)
+        if k % 4 == 3:
+            m.update(nav)
+        dist += 0.5
+    return m.update(nav).world_mean_m
+
+
+@pytest.mark.parametrize("loss", ["huber", "cauchy"])
+def test_false_detection_burst_moves_posterior_less_than_tolerance(loss):
+    """10 frames of 3 false points 8 m off the tracked cable move no node by more than 0.25 m."""
+    moved = np.abs(_burst_run(loss, True, 5.0) - _burst_run(loss, False, 5.0))
+    assert np.max(moved) < 0.25
+    # Without a robust loss the same burst drags the map by metres: the test can fail.
+    assert np.max(np.abs(_burst_run("none", True) - _burst_run("none", False))) > 1.0
+
+
+def _trial(path: int, seed: int, checkpoints: int = 4):
+    route = reference_route(path, seed)
+    prior = make_prior(route, DisplacementConfig(level="high", trial=seed), seed)
+    m = CableMapper(prior, MapperConfig())
+    frames = tracking_stream(route, np.random.default_rng(seed), speed_mps=1.0)
+    tn = truth_normal_at(route, prior.frame, m.along_m)
+    rms = [float(np.sqrt(np.mean((tn - m.posterior().normal_mean_m) ** 2)))]
+    marks = set(np.linspace(0, len(frames) - 1, checkpoints + 1).astype(int)[1:])
+    inside, inside_rel = [], []
+    for k, f in enumerate(frames):
+        if f.observation is not None:
+            m.add_observation(f.observation, f.nav)
+        if k % 5 == 4 or k in marks:
+            post = m.update(f.nav)
+        if k in marks:
+            e = f.nav_error_enu_m
+            seen_frame = CableFrame(
+                (prior.frame.origin_xy_m[0] - e[0], prior.frame.origin_xy_m[1] - e[1]), prior.frame.bearing_rad
+            )
+            seen = truth_normal_at(route, seen_frame, m.along_m)
+            rms.append(float(np.sqrt(np.mean((tn - post.world_mean_m) ** 2))))
+            inside.append(np.abs(tn - post.world_mean_m) <= 3 * post.normal_sigma_m)
+            inside_rel.append(np.abs(seen - post.normal_mean_m) <= 3 * post.relative_sigma_m)
+    return np.array(rms), np.concatenate(inside), np.concatenate(inside_rel)
+
+
+def test_consistency_over_50_seeded_trials_shallow_route():
+    rms, ins, ins_rel = zip(*[_trial(4, seed) for seed in range(50)], strict=True)
+    rms = np.array(rms)
+    assert np.mean(np.concatenate(ins)) >= 0.99
+    assert np.mean(np.concatenate(ins_rel)) >= 0.99
+    # RMS lateral error falls as observations accumulate (median over trials): the first quarter of
+    # the stream removes the survey offset; later the absolute error is floored by navigation drift,
+    # which grows with distance, so it may not fall further but must not grow back.
+    med = np.median(rms, axis=0)
+    assert med[1] < 0.2 * med[0]
+    assert np.all(med[2:] <= 1.15 * med[1])
+
+
+def test_batch_resolve_agrees_with_isam2_and_snapshot_is_json():
+    route = reference_route(4, 1)
+    prior = make_prior(route, DisplacementConfig(level="high"), 1)
+    m = CableMapper(prior, MapperConfig(robust_loss="none"))
+    frames = tracking_stream(route, np.random.default_rng(1), speed_mps=1.0, end_arc_m=60.0)
+    for k, f in enumerate(frames):
+        if f.observation is not None:
+            m.add_observation(f.observation, f.nav)
+        if k % 3 == 2:
+            m.update(f.nav)
+    post = m.update(frames[-1].nav)
+    batch, _ = m.batch_solve()
+    assert np.max(np.abs(batch - post.world_mean_m)) < 0.02
+    snap = json.loads(json.dumps(m.snapshot()))
+    assert len(snap["normal_sigma_m"]) == m.n_nodes and snap["n_observations"] == len(m.observations)
+
+
+def test_relative_bound_is_drift_since_observation_not_absolute():
+    """Freshly observed cable is bounded by the drift since, far tighter than the dive's absolute covariance."""
+    prior = _straight_prior(length_m=60.0, sigma_m=10.0)
+    m = CableMapper(prior, MapperConfig())
+    big = 3.0  # absolute navigation 1-sigma after a long dive
+    for k, x in enumerate(np.arange(10.0, 30.0, 1.0)):
+        nav = _nav(x, 0.0, 600.0 + k, sigma=big)
+        m.add_observation(_obs([[x, 0.0]], nav), nav)
+    now = _nav(30.0, 0.0, 620.0, sigma=big)
+    post = m.update(now)
+    j = _station_normal(m, 29.0)
+    assert post.relative_sigma_m[j] < 0.2 * big
+    assert post.normal_sigma_m[j] > 0.5 * big
+    later = m.update(_nav(30.0, 0.0, 820.0, sigma=big))
+    assert later.relative_sigma_m[j] > post.relative_sigma_m[j]
+
+
+def test_bad_spacing_is_a_config_error_and_plot_is_written(tmp_path):
+    prior = _straight_prior(length_m=10.0)
+    with pytest.raises(ConfigError, match="node_spacing_m"):
+        CableMapper(prior, MapperConfig(node_spacing_m=8.0))
+    m = CableMapper(prior, MapperConfig())
+    nav = _nav(5.0, 1.0)
+    o = _obs([[5.0, 1.0]], nav)
+    m.add_observation(o, nav)
+    out = plot_posterior(tmp_path / "post.png", prior, m.update(nav), [o], truth_xy_enu=prior.points_enu_m)
+    assert out.stat().st_size > 5000
