@@ -159,6 +159,9 @@ class DetectorConfig:
     pixel_sigma_px: float = knob(2.0, lo=0.0, hi=100.0, doc="pixel error of a detected line")
     temporal_gating: bool = knob(False)
     observation_spacing_m: float = knob(0.25, lo=0.01, hi=10.0, doc="spacing of the seabed points of one detection")
+    oracle_exposure_threshold: float = knob(
+        0.1, lo=0.0, hi=1.0, doc="oracle: a partly buried section counts as visible from this scene exposure (the render shows slivers down to ~0.1)"
+    )
     oracle_min_visible_m: float = knob(0.0, lo=0.0, hi=10.0, doc="oracle: least exposed cable length in the footprint (0: any)")
     image_scale: float = knob(0.5, lo=0.1, hi=1.0, doc="opencv: the image is resampled by this before processing")
     clahe_clip: float = knob(2.0, lo=0.1, hi=40.0, doc="opencv: CLAHE clip limit")

@@ -97,10 +97,10 @@ def _sample_pose(rng: np.random.Generator, scene: Any, condition: str) -> tuple[
     return None
 
 
-def _truth_errors(det: Any, scene: Any, quad: np.ndarray) -> tuple[float, float] | None:
+def _truth_errors(det: Any, scene: Any, quad: np.ndarray, threshold: float) -> tuple[float, float] | None:
     """Median distance of the detection's points to the visible true cable, and heading error (deg)."""
     route = scene.route
-    vis = scene.cable_exposure(route.arc_m) >= 0.5
+    vis = scene.cable_exposure(route.arc_m) >= threshold
     xy = route.points_enu_m[:, :2]
     idx = np.flatnonzero(vis & points_in_quad(xy, quad))
     if len(idx) < 2:
@@ -185,7 +185,12 @@ def evaluate_detector(
                             cell.fn += int(positive)
                             cell.tn += int(not positive)
                             continue
-                        err = _truth_errors(det, scene, footprint_quad(pose, intr)) if positive else None
+                        quad = footprint_quad(pose, intr)
+                        err = (
+                            _truth_errors(det, scene, quad, cfg.detector.oracle_exposure_threshold)
+                            if positive
+                            else None
+                        )
                         ok = err is not None and err[0] <= MATCH_LATERAL_M and not (err[1] > MATCH_HEADING_DEG)
                         if ok:
                             cell.tp += 1

@@ -33,7 +33,7 @@ class OracleDetector:
         self.intr = intr
         self.cfg = cfg
         self._xyz = route.points_enu_m
-        self._visible = visible_cable(route, exposure)
+        self._visible = visible_cable(route, exposure, cfg.oracle_exposure_threshold)
         self._spacing_m = float(np.median(np.diff(route.arc_m)))
 
     def visible_in_footprint(self, pose: CameraPose) -> np.ndarray:
