@@ -31,7 +31,8 @@ class ControlInput:
     u_ground_mps: float  # DVL bottom track, body frame
     v_ground_mps: float
     w_ground_mps: float
-    u_water_mps: float  # DVL water track surge
+    u_water_mps: float  # DVL water track, body frame
+    v_water_mps: float
     q_radps: float
     r_radps: float
     altitude_m: float  # filtered DVL altitude, nan without bottom lock
@@ -57,6 +58,8 @@ class Controller:
     def reset(self, heading_rad: float = 0.0) -> None:
         self.e_int = 0.0
         self.crab_rad = 0.0
+        self.current_est = [0.0, 0.0]
+        self._have_current = False
         self.r_int = 0.0
         self.u_int = 0.0
         self.w_int = 0.0
@@ -83,17 +86,24 @@ class Controller:
         tgt = self.target
         speed_d = default_speed_mps if tgt is None else tgt.speed_mps
         alt_d = default_altitude_m if tgt is None else tgt.altitude_m
-        # Crab angle from the bottom-track velocity (course minus heading), low-pass filtered.
-        ground = math.hypot(z.u_ground_mps, z.v_ground_mps)
-        if ground > 0.05:
-            beta = math.atan2(z.v_ground_mps, z.u_ground_mps)
-            self.crab_rad += min(dt / g.crab_filter_time_s, 1.0) * _wrap(beta - self.crab_rad)
+        # Current estimate in the world frame (bottom track minus water track), low-pass filtered: it does
+        # not change when the vehicle turns, so the crab angle is right from the start of each leg.
+        if z.u_ground_mps == z.u_ground_mps:
+            c, s_ = math.cos(z.heading_rad), math.sin(z.heading_rad)
+            dbx, dby = z.u_ground_mps - z.u_water_mps, z.v_ground_mps - z.v_water_mps
+            cx, cy = c * dbx - s_ * dby, s_ * dbx + c * dby
+            if not self._have_current:
+                self.current_est = [cx, cy]
+                self._have_current = True
+            k = min(dt / g.crab_filter_time_s, 1.0)
+            self.current_est[0] += k * (cx - self.current_est[0])
+            self.current_est[1] += k * (cy - self.current_est[1])
         if tgt is None:
             psi_d = self.hold_heading_rad
             e = 0.0
             speed_d = 0.0
         else:
-            sx, sy, ex, ey, ang, length = self._line
+            _, _, ex, ey, ang, length = self._line
             if length < 1e-3:
                 ang = math.atan2(ey - z.y_m, ex - z.x_m)
                 e = 0.0
@@ -102,7 +112,13 @@ class Controller:
             la = g.lookahead_m
             ei = e + g.los_integral_gain * self.e_int
             chi_d = ang - math.atan(ei / la)
-            self.e_int += dt * la * e / (la * la + ei * ei)
+            # Integrate only near the line so the turn transient does not wind the integral up.
+            if abs(e) < 0.5:
+                self.e_int += dt * la * e / (la * la + ei * ei)
+            # Crab angle from the current triangle: the water-relative velocity must cancel the cross current.
+            c_perp = -self.current_est[0] * math.sin(chi_d) + self.current_est[1] * math.cos(chi_d)
+            ratio = max(-0.95, min(0.95, c_perp / max(speed_d, 0.05)))
+            self.crab_rad = math.asin(ratio)
             psi_d = _wrap(chi_d - self.crab_rad)
         err = _wrap(psi_d - z.heading_rad)
         # Slow down while turning hard so corners stay tight.

@@ -86,11 +86,12 @@ class NavSensors:
         self.heading_bias_rad = float(self.rng.normal(0.0, self.drift.heading_bias_sigma_rad))
         self.scale_error = float(self.rng.normal(0.0, self.drift.scale_sigma))
 
-    def dvl(self, v_body_mps, v_rel_body_mps, altitude_m: float) -> tuple[tuple | None, float, float]:
-        """Bottom-track velocity (None without lock), water-track surge and altitude (nan without lock)."""
+    def dvl(self, v_body_mps, v_rel_body_mps, altitude_m: float) -> tuple[tuple | None, tuple, float]:
+        """Bottom-track velocity (None without lock), water-track (surge, sway) and altitude (nan without lock)."""
         s = self.s
-        n = self._normals(5)
-        water_u = v_rel_body_mps[0] + s.dvl_water_track_sigma_mps * n[0]
+        n = self._normals(6)
+        sw = s.dvl_water_track_sigma_mps
+        water_u = (v_rel_body_mps[0] + sw * n[0], v_rel_body_mps[1] + sw * n[5])
         if not (s.dvl_min_range_m <= altitude_m <= s.dvl_max_range_m):
             return None, water_u, math.nan
         k = 1.0 + self.scale_error

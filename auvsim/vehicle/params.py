@@ -154,7 +154,11 @@ def _check(key: str, name: str, value: Any, typ: Any, source: str) -> Any:
             raise VehicleParamsError(f"{source}: {key} = {value!r}: expected a finite number")
         if name not in _SIGNED and value <= 0:
             raise VehicleParamsError(f"{source}: {key} = {value!r}: expected a number > 0")
-        if name in _SIGNED and name.endswith(("sigma_mps", "sigma_m", "sigma_rad", "sigma_radps", "frac")) and value < 0:
+        if (
+            name in _SIGNED
+            and name.endswith(("sigma_mps", "sigma_m", "sigma_rad", "sigma_radps", "frac"))
+            and value < 0
+        ):
             raise VehicleParamsError(f"{source}: {key} = {value!r}: expected a number >= 0")
         if name == "heading_share_of_drift" and not 0.0 <= value <= 1.0:
             raise VehicleParamsError(f"{source}: {key} = {value!r}: expected a number in [0, 1]")
@@ -230,7 +234,9 @@ class VehicleParams:
         try:
             data = json.loads(p.read_text())
         except FileNotFoundError:
-            raise VehicleParamsError(f"vehicle.model = {str(p)!r}: file not found (expected a vehicle JSON such as models/auv.json)") from None
+            raise VehicleParamsError(
+                f"vehicle.model = {str(p)!r}: file not found (expected a vehicle JSON such as models/auv.json)"
+            ) from None
         except (OSError, json.JSONDecodeError) as exc:
             raise VehicleParamsError(f"vehicle.model = {str(p)!r}: not readable JSON ({exc})") from None
         params = cls.from_dict(data, source=str(p))

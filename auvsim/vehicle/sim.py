@@ -123,10 +123,10 @@ class VehicleSim:
         try:
             self.dvl_pos_body = tuple(float(v) for v in model.site(prefix + params.sensors.dvl_site).pos)
         except KeyError:
-            raise VehicleParamsError(f"{params.path}: DVL site {prefix + params.sensors.dvl_site!r} not in the model") from None
-        self.controller = Controller(
-            params.control, self.hydro.mdiag, self.hydro.d_lin, self.hydro.x_uu, self.hold_s
-        )
+            raise VehicleParamsError(
+                f"{params.path}: DVL site {prefix + params.sensors.dvl_site!r} not in the model"
+            ) from None
+        self.controller = Controller(params.control, self.hydro.mdiag, self.hydro.d_lin, self.hydro.x_uu, self.hold_s)
         drift = DriftModel.from_drift(vehicle_cfg.nav_drift_frac, params.sensors.heading_share_of_drift)
         self.sensors = NavSensors(params.sensors, drift, rng)
         self.ekf = DeadReckoningEKF(params.sensors, drift)
@@ -190,19 +190,16 @@ class VehicleSim:
         model, data = self.model, self.data
         while self.step_count < end:
             s = self.step_count
-            nav_due = s % kn == 0 and s > 0
-            ctrl_due = s % kc == 0
-            if nav_due or ctrl_due:
+            if s % kc == 0:
                 q = self._qpos.tolist()
-                v = self._qvel.tolist()
-                rm = quat_to_mat(q[3], q[4], q[5], q[6])
-                if nav_due:
-                    self._nav_tick(q, v, rm)
-                if ctrl_due:
-                    self._control_tick(q, v, rm)
+                self._control_tick(q, self._qvel.tolist(), quat_to_mat(q[3], q[4], q[5], q[6]))
             nxt = min((s // kc + 1) * kc, (s // kn + 1) * kn, end)
             mujoco.mj_step(model, data, nstep=nxt - s)
             self.step_count = nxt
+            # Navigation after the step, so nav() at the end of advance() is current.
+            if nxt % kn == 0:
+                q = self._qpos.tolist()
+                self._nav_tick(q, self._qvel.tolist(), quat_to_mat(q[3], q[4], q[5], q[6]))
 
     def truth(self) -> TruthState:
         """Ground truth (simulator, renderer and metrics only)."""
@@ -280,7 +277,8 @@ class VehicleSim:
             u_ground_mps=vel_b[0],
             v_ground_mps=vel_b[1],
             w_ground_mps=vel_b[2],
-            u_water_mps=water_u,
+            u_water_mps=water_u[0],
+            v_water_mps=water_u[1],
             q_radps=rates[1],
             r_radps=rates[2],
             altitude_m=alt,

@@ -59,8 +59,7 @@ class ThrusterSet:
                 alpha = min(alpha, (lo - tm) / f)
         alpha = max(alpha, 0.0)
         return [
-            min(hi, max(lo, tm + alpha * f))
-            for tm, f, lo, hi in zip(t_mom, t_force, self._lo, self._hi, strict=True)
+            min(hi, max(lo, tm + alpha * f)) for tm, f, lo, hi in zip(t_mom, t_force, self._lo, self._hi, strict=True)
         ]
 
     def step(self, command_n) -> list[float]:
