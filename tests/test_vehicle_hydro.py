@@ -13,7 +13,7 @@ from scipy.integrate import solve_ivp
 
 from auvsim.config import RunConfig, VehicleConfig
 from auvsim.errors import ConfigError, UserError
-from auvsim.vehicle import VehicleParams, VehicleSim
+from auvsim.vehicle import GuidanceTarget, VehicleParams, VehicleSim
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = VehicleParams.load(ROOT / "models" / "auv.json")
@@ -225,3 +225,20 @@ def test_parameter_file_errors_name_the_field(tmp_path):
     model = mujoco.MjModel.from_xml_path(str(PARAMS.mjcf_path))
     with pytest.raises(UserError, match="mass_kg"):
         VehicleSim(model, mujoco.MjData(model), p, VehicleConfig(), RunConfig(), np.random.default_rng(0))
+
+
+def test_works_with_a_prefixed_attached_vehicle():
+    world = mujoco.MjSpec()
+    frame = world.worldbody.add_frame()
+    frame.attach_body(mujoco.MjSpec.from_file(str(PARAMS.mjcf_path)).body("auv"), "auv/", "")
+    model = world.compile()
+    data = mujoco.MjData(model)
+    sim = VehicleSim(model, data, PARAMS, VehicleConfig(), RunConfig(), np.random.default_rng(0), prefix="auv/")
+    sim.reset([1.0, 2.0, 1.595], 0.5)
+    sim.set_target(GuidanceTarget((1.0, 2.0), (11.0, 2.0), 0.25, 1.5))
+    sim.advance(30.0)
+    tr = sim.truth()
+    assert model.body("auv/auv").id == sim.body_id
+    assert tr.position_enu_m[0] > 4.0  # under way along the line
+    assert abs(tr.altitude_m - 1.5) < 0.05
+    assert model.opt.density == 0.0

@@ -1,0 +1,66 @@
+"""Benchmark: real-time factor of a no-render vehicle segment vs bare mj_step of the same model (one core)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from auvsim.config import RunConfig, VehicleConfig
+from auvsim.seabed import Seabed
+from auvsim.vehicle import GuidanceTarget, VehicleParams, VehicleSim
+
+ROOT = Path(__file__).resolve().parents[2]
+SEGMENT_S = 300.0
+
+
+def segment(run: RunConfig) -> tuple[float, VehicleSim]:
+    params = VehicleParams.load(ROOT / "models" / "auv.json")
+    model = mujoco.MjModel.from_xml_path(str(params.mjcf_path))
+    data = mujoco.MjData(model)
+    seabed = Seabed(0)
+    cfg = VehicleConfig(current_enu_mps=[0.0, 0.1, 0.0])
+    sim = VehicleSim(model, data, params, cfg, run, np.random.default_rng(0), terrain_height_m=seabed.height_m)
+    sim.reset([0.0, 0.0, float(seabed.height_m(0.0, 0.0)) + 1.6], 0.0)
+    sim.set_target(GuidanceTarget((0.0, 0.0), (200.0, 0.0), 0.25, 1.5))
+    t0 = time.perf_counter()
+    for _ in range(int(SEGMENT_S)):
+        sim.advance(1.0)  # the mission loop's 1 Hz camera cadence
+        sim.nav()
+        sim.truth()
+    return time.perf_counter() - t0, sim
+
+
+def bare(sim: VehicleSim) -> float:
+    sim.data.xfrc_applied[:] = 0.0
+    sim.reset([0.0, 0.0, 0.0], 0.0)
+    n = round(SEGMENT_S / sim.dt)
+    t0 = time.perf_counter()
+    mujoco.mj_step(sim.model, sim.data, nstep=n)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    rows = []
+    for run in (
+        RunConfig(),
+        RunConfig(physics_dt_s=0.02, control_hz=10.0, nav_hz=10.0),
+        RunConfig(physics_dt_s=0.02, control_hz=5.0, nav_hz=5.0),
+    ):
+        seg = min(segment(run)[0] for _ in range(3))
+        _, sim = segment(run)
+        base = min(bare(sim) for _ in range(3))
+        ticks = SEGMENT_S * run.control_hz
+        python_us = (seg - base) / ticks * 1e6
+        rows.append((run, seg, base, python_us))
+        print(
+            f"physics_dt={run.physics_dt_s:g}s control={run.control_hz:g}Hz nav={run.nav_hz:g}Hz: "
+            f"segment RTF {SEGMENT_S / seg:7.0f}x | bare mj_step RTF {SEGMENT_S / base:7.0f}x | "
+            f"ratio segment/bare time {seg / base:5.2f} | Python per control tick ~{python_us:5.1f} us"
+        )
+
+
+if __name__ == "__main__":
+    main()
