@@ -203,6 +203,8 @@ def test_rates_must_be_whole_multiples_of_physics_step():
         make_sim(run=RunConfig(physics_dt_s=0.01, control_hz=3.0))
     with pytest.raises(ConfigError, match="nav_hz"):
         make_sim(run=RunConfig(physics_dt_s=0.01, control_hz=10.0, nav_hz=7.0))
+    with pytest.raises(ConfigError, match="too long for the roll"):
+        make_sim(run=RunConfig(physics_dt_s=0.01, control_hz=2.0, nav_hz=10.0))
     sim = make_sim(run=RunConfig(physics_dt_s=0.02, control_hz=5.0, nav_hz=10.0))
     assert (sim.k_ctrl, sim.k_nav) == (10, 5)
 

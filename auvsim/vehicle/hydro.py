@@ -56,6 +56,7 @@ class FossenHydro:
         restoring = self.weight_n * max(bg_m, 0.0)
         w_roll = math.sqrt(restoring / mdiag[3]) if restoring > 0 else 0.0
         w_pitch = math.sqrt(restoring / mdiag[4]) if restoring > 0 else 0.0
+        self.restoring_omega_radps = max(w_roll, w_pitch)
         self.d_lin = np.array(
             [
                 mdiag[0] / d.surge_time_constant_s,

@@ -1,4 +1,11 @@
-"""VehicleSim: the AUV in a MuJoCo model, Fossen forces and control at a fixed rate with physics substeps."""
+"""VehicleSim: the AUV in a MuJoCo model, Fossen forces and control at a fixed rate with physics substeps.
+
+Rates (documented choice): physics dt 0.01 s (run.physics_dt_s), hydro+control 10 Hz, navigation 10 Hz, i.e.
+10 physics substeps per held force. Stability: damping is integrated with exponential-Euler factors
+(stable for any hold); the stiffest term is the roll restoring oscillator (6.4 rad/s, period ~1 s), stable
+for omega * hold <= 1.3 (control_hz >= 5 Hz), checked at construction. physics dt 0.02 s is equally
+accurate for this free body (the forces are held anyway) and halves the MuJoCo cost.
+"""
 
 from __future__ import annotations
 
@@ -110,6 +117,14 @@ class VehicleSim:
                 )
         self.g_mps2 = float(np.linalg.norm(model.opt.gravity))
         self.hydro = FossenHydro(params, mass, inertia, self.g_mps2)
+        # The stiffest term is the roll/pitch restoring oscillator (damping is exponential-Euler, always stable):
+        # measured stable up to omega * hold ~ 1.3 (roll, 10 deg release), unstable at 3.2.
+        omega = self.hydro.restoring_omega_radps
+        if omega * self.hold_s > 1.3:
+            raise ConfigError(
+                f"run.control_hz = {run_cfg.control_hz:g}: a {self.hold_s:g} s force hold is too long for the "
+                f"roll/pitch mode ({omega:.2f} rad/s); use control_hz >= {omega / 1.3:.1f}"
+            )
         positions = []
         for t in params.thrusters:
             try:
