@@ -118,6 +118,12 @@ def worker_context(cfg_dict: dict[str, Any], route_path: int, cable_diameter_m: 
     _local.ctx = None
     ctx = build_context(cfg_dict, route_path, cable_diameter_m, seed)
     ctx.key = key
+    if not getattr(_local, "atexit", False):
+        import atexit
+
+        # Free the GL context before interpreter teardown (worker processes never return to us).
+        atexit.register(release_worker_context)
+        _local.atexit = True
     _local.ctx = ctx
     return ctx
 
@@ -244,7 +250,7 @@ def render_frame(
     frame_id = f"{index:07d}"
     files: dict[str, bytes] = {}
     paths = {"image": f"{split}/images/{frame_id}.png", "mask": f"{split}/masks/{frame_id}.png"}
-    files[paths["image"]] = encode_png(frame.rgb)
+    files[paths["image"]] = encode_png(frame.rgb, photo=True)
     files[paths["mask"]] = encode_png(mask.astype(np.uint8) * np.uint8(255))
     if depth == "png":
         paths["depth"] = f"{split}/depth/{frame_id}.png"
