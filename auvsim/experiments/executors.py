@@ -94,10 +94,10 @@ def execute_run(spec: dict[str, Any], out_root: str, run_fn: str | Callable[...,
     try:
         cfg = config_from_dict(spec["config"])
         rec["config_hash"] = config_hash(cfg)
-        _seed_globals(rec["config_hash"])
-        fn = resolve_run_fn(run_fn)
+        fn = resolve_run_fn(run_fn)  # before seeding: a first import may draw from the global generators
         run_dir = Path(out_root) / "runs" / spec["key"]
         run_dir.mkdir(parents=True, exist_ok=True)
+        _seed_globals(rec["config_hash"])
         results = fn(cfg, run_dir, progress=False)
         if not isinstance(results, dict):
             raise TypeError(f"run function returned {type(results).__name__}, expected a dict of results")
