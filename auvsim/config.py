@@ -216,6 +216,11 @@ class PlannerConfig:
         2.0, lo=0.01, hi=1000.0, doc="3-sigma bound at which delta_alpha reaches the cap (linear below it)"
     )
     leg_end_tolerance_m: float = knob(0.3, lo=0.0, hi=50.0, doc="a leg ends this close to its boundary point")
+    leg_reach_factor: float = knob(
+        3.0, lo=1.0, hi=100.0, doc="a leg must meet the opposite boundary within this many cap-angle band crossings"
+    )
+    angle_step_deg: float = knob(5.0, lo=0.1, hi=45.0, doc="steepening step when a leg cannot reach the opposite boundary")
+    reverse_search: bool = knob(True, doc="search back towards the start if the far end is reached before any detection")
     outside_margin_m: float = knob(1.0, lo=0.0, hi=100.0, doc="how far past the bound counts as outside it")
     track_lookahead_m: float = knob(4.0, lo=0.5, hi=50.0, doc="tracking target distance ahead along the detected line")
     track_hold_frames: int = knob(2, lo=0, hi=100, doc="frames without detection before tracking hands over to search")

@@ -25,6 +25,7 @@ class MissionLog:
 
     trajectory: list[tuple] = field(default_factory=list)
     observations: list[dict] = field(default_factory=list)
+    cable_observations: list = field(default_factory=list)
     snapshots: list[dict] = field(default_factory=list)
     observed_m: list[np.ndarray] = field(default_factory=list)
     observed_return_m: list[np.ndarray] = field(default_factory=list)
@@ -215,6 +216,7 @@ class Mission:
 
     def _record_observation(self, det: Detection) -> None:
         obs = det.observation
+        self.log.cable_observations.append(obs)
         for p, c in zip(obs.points_enu_m, obs.covariances_m2, strict=True):
             self.log.observations.append(
                 {
@@ -289,24 +291,23 @@ class Mission:
         from auvsim.mapping import plot_posterior
 
         track = np.array([row[6:8] for row in self.log.trajectory]) if self.log.trajectory else None
-        obs = np.array([[o["x_m"], o["y_m"]] for o in self.log.observations]) if self.log.observations else None
+        obs = self.log.cable_observations
         buried = self.route.is_buried(self.route.arc_m)
         truth_xy = self.route.points_enu_m[:, :2]
+        name = self.route.name
         if self.log.first_posterior is not None:
-            t1 = self.log.first_observation_t_s or 0.0
+            t1 = self.log.first_posterior.t_s
             n1 = sum(1 for row in self.log.trajectory if row[0] <= t1 + 1e-9)
-            first_obs = (
-                obs[: max(1, sum(1 for o in self.log.observations if o["t_s"] <= t1 + 1e-9))]
-                if obs is not None
-                else None
-            )
             plot_posterior(
-                out_dir / "fig_first_observation.png", self.prior, self.log.first_posterior, observations=first_obs,
-                truth_xy_enu=truth_xy, auv_track_enu=None if track is None else track[:n1], buried_mask=buried,
+                out_dir / "fig_first_observation.png", self.prior, self.log.first_posterior,
+                observations=[o for o in obs if o.t_s <= t1 + 1e-9], truth_xy_enu=truth_xy,
+                auv_track_enu=None if track is None else track[:n1], buried_mask=buried,
+                title=f"{name}: after the first observation (t = {t1:.0f} s)",
             )  # fmt: skip
         plot_posterior(
             out_dir / "fig_last_observation.png", self.prior, self.posterior, observations=obs,
             truth_xy_enu=truth_xy, auv_track_enu=track, buried_mask=buried,
+            title=f"{name}: end of mission (t = {self.posterior.t_s:.0f} s)",
         )  # fmt: skip
 
 

@@ -93,8 +93,32 @@ def test_tracking_follows_detected_line_ahead_then_hands_over_to_search():
 
 def test_mission_ends_at_far_end():
     planner = make_planner(PlannerConfig(end_margin_m=2.0), FRAME, -50.0, 50.0)
+    planner.step(_nav(40.0, 0.0), _posterior(), _detection(40.0, 0.0))
     cmd = planner.step(_nav(52.5, 0.0), _posterior(), None)
     assert cmd.done and cmd.end_status == "reached_end"
+
+
+def test_never_found_searches_back_then_gives_up():
+    planner = make_planner(PlannerConfig(end_margin_m=2.0), FRAME, -50.0, 50.0)
+    post = _posterior(bound=6.0)
+    cmd = planner.step(_nav(52.5, 1.0), post, None)
+    heading, _ = _heading_cable(cmd)
+    assert cmd.mode == SEARCH and not cmd.done and np.cos(heading) < 0
+    cmd = planner.step(_nav(-52.5, 1.0), post, None)
+    assert cmd.done and cmd.end_status == "cable_not_found"
+
+
+def test_leg_steepens_until_it_can_reach_a_widening_bound():
+    cfg = PlannerConfig(max_search_angle_deg=70, min_search_angle_deg=10, full_angle_bound_m=20.0)
+    a = np.arange(-50.0, 51.0, 1.0)
+    bound = 0.3 + 0.3 * np.abs(a + 40.0)  # grows 0.3 m per m away from an observation at a = -40
+    post = Posterior(a, np.zeros_like(a), bound / 3, bound / 3)
+    planner = make_planner(cfg, FRAME, -50.0, 50.0)
+    cmd = planner.step(_nav(-40.0, 0.1), post, None)
+    heading, an = _heading_cable(cmd)
+    # A 10 deg leg (slope 0.18) could never catch a boundary receding at 0.3 m/m: it must be steeper.
+    assert abs(np.tan(heading)) > 0.3
+    assert an[1][1] == pytest.approx(-np.interp(an[1][0], a, bound), abs=0.2)
 
 
 def test_improved_backtracks_after_refind_past_frontier():

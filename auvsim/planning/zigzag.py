@@ -13,6 +13,10 @@ Paper planner, with the constants the paper leaves open named in `PlannerConfig`
 - `sign` is negative when the vehicle is above the posterior mean (positive normal) and positive
   below it, so each leg runs to the opposite boundary; a leg ends when the vehicle crosses that
   boundary or comes within `leg_end_tolerance_m` of the leg's end point;
+- every leg reaches the opposite boundary: where the bound widens ahead as fast as a shallow leg
+  closes on it, the leg is steepened in `angle_step_deg` steps up to the cap;
+- if the far end is reached before the cable was ever detected (the first leg from the centre
+  covers only half the band), the search runs back towards the start (`reverse_search`);
 - outside the bound (by more than `outside_margin_m`) the target is the nearest posterior-mean
   point not behind the vehicle;
 - while detected, track: follow the detected line `track_lookahead_m` ahead in the positive along
@@ -84,14 +88,17 @@ def leg_end(
     half_width: callable,
     max_len_m: float = 400.0,
     step_m: float = 0.1,
-) -> np.ndarray:
-    """March along the ray until it crosses the boundary `centre(a) + sign * half_width(a)`."""
+) -> tuple[np.ndarray, bool]:
+    """March along the ray until it crosses the boundary `centre(a) + sign * half_width(a)`.
+
+    Returns the crossing point (or the ray's end) and whether the boundary was reached.
+    """
     s = np.arange(step_m, max_len_m, step_m)
     a = start_an[0] + s * np.cos(heading_rad)
     n = start_an[1] + s * np.sin(heading_rad)
     beyond = sign * (n - (centre(a) + sign * half_width(a))) >= 0
     k = int(np.argmax(beyond)) if beyond.any() else len(s) - 1
-    return np.array([a[k], n[k]])
+    return np.array([a[k], n[k]]), bool(beyond.any())
 
 
 def detected_line_cable(det: Detection, frame: CableFrame, fallback_bearing_rad: float) -> tuple[np.ndarray, float]:
@@ -125,6 +132,8 @@ class PaperPlanner:
         self.lost_frames = 0
         self.track_line: tuple[np.ndarray, np.ndarray] | None = None
         self.returning_pass = False
+        self.direction = 1.0  # +1 searching towards the far end; -1 searching back (cable never found)
+        self.ever_detected = False
 
     # --- helpers in the cable frame -------------------------------------------------------
     def _cmd(self, start_an: np.ndarray, end_an: np.ndarray, mode: str, **info) -> PlanCommand:
@@ -145,7 +154,8 @@ class PaperPlanner:
         self.track_line = (start, end)
         return self._cmd(start, end, BACKTRACK if direction < 0 else TRACK, bearing_rad=bearing)
 
-    def _search(self, view: PosteriorView, nav_an: np.ndarray, direction: float = 1.0) -> PlanCommand:
+    def _search(self, view: PosteriorView, nav_an: np.ndarray) -> PlanCommand:
+        direction = self.direction
         centre, width = self._centre_and_width(view, nav_an)
         a_v, n_v = nav_an
         c, b = float(centre(a_v)), float(width(a_v))
@@ -170,7 +180,17 @@ class PaperPlanner:
             bearing = float(np.arctan2(-np.sin(bearing), -np.cos(bearing)))
         # Moving in -along mirrors the geometry: the same sign must still head to the other side.
         heading = search_bearing_rad(self.sign * direction, b, bearing, self.cfg)
-        end = leg_end(nav_an, heading, self.sign, centre, width)
+        cap = np.radians(self.cfg.max_search_angle_deg)
+        # A leg that meets the boundary only far beyond a cap-angle crossing of the band is no leg.
+        max_len = self.cfg.leg_reach_factor * (2.0 * b + 1.0) / np.sin(cap)
+        end, reached = leg_end(nav_an, heading, self.sign, centre, width, max_len)
+        # Every leg must reach the opposite boundary: where the bound widens ahead (catenary growth)
+        # as fast as a shallow leg closes on it, steepen the leg in steps up to the cap.
+        delta = abs(heading - bearing)
+        while not reached and delta < cap:
+            delta = min(delta + np.radians(self.cfg.angle_step_deg), cap)
+            heading = bearing + self.sign * direction * delta
+            end, reached = leg_end(nav_an, heading, self.sign, centre, width, max_len)
         self.leg = (nav_an.copy(), end)
         return self._cmd(nav_an, end, SEARCH, sign=self.sign, heading_rad=heading)
 
@@ -180,7 +200,22 @@ class PaperPlanner:
         nav_an = self.frame.to_cable(nav.position_enu_m[:2])
         if self.returning_pass:
             return self._return_pass(view, nav_an, detection)
+        if detection is not None and not self.ever_detected:
+            self.ever_detected = True
+            self.direction = 1.0  # found: the rest of the cable lies ahead in +along
+            self.leg = None
+        if not self.ever_detected and self.cfg.reverse_search:
+            # Not found by the far end (the first half-leg covers only half the band): search back.
+            if self.direction > 0 and nav_an[0] >= self.along_end_m:
+                self.direction, self.leg = -1.0, None
+            elif self.direction < 0 and nav_an[0] <= self.along_start_m - self.cfg.end_margin_m:
+                return self._done(nav_an, "cable_not_found")
+            if self.direction < 0:
+                self.mode = SEARCH
+                return self._search(view, nav_an)
         if nav_an[0] >= self.along_end_m:
+            if not self.ever_detected:
+                return self._done(nav_an, "cable_not_found")
             if self.cfg.return_pass:
                 self.returning_pass = True
                 self.mode = RETURN_PASS
@@ -270,7 +305,7 @@ class ImprovedPlanner(PaperPlanner):
             end = np.array([a + self.cfg.track_lookahead_m, float(centre(a + self.cfg.track_lookahead_m))])
             self.leg = None
             return self._cmd(np.array([a, float(centre(a))]), end, SEARCH, weave=False)
-        return super()._search(view, nav_an, direction)
+        return super()._search(view, nav_an)
 
     def _forward(self, view: PosteriorView, nav_an: np.ndarray, det: Detection | None) -> PlanCommand:
         if self.mode == BACKTRACK:

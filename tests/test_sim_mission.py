@@ -1,0 +1,81 @@
+"""End-to-end missions on a short custom route: find, pass a buried section, re-find; determinism."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from auvsim.config import load_config
+from auvsim.sim import run_mission
+
+
+@pytest.fixture(scope="module")
+def short_route(tmp_path_factory):
+    d = tmp_path_factory.mktemp("route")
+    x = np.linspace(0.0, 40.0, 81)
+    y = 1.0 * np.sin(x / 9.0)
+    p = d / "short.csv"
+    p.write_text("x,y\n" + "\n".join(f"{a:.3f},{b:.4f}" for a, b in zip(x, y, strict=True)) + "\n")
+    return p
+
+
+def _cfg(route_file, **extra):
+    sets = [
+        f"route.file={json.dumps(str(route_file))}",
+        "route.burial_intervals_m=[[16.0, 22.0]]",
+        "route.depth_m=15",
+        "route.initial_uncertainty_m=1.5",
+        "displacement.level=high",
+        "run.time_limit_s=900",
+    ] + [f"{k}={v}" for k, v in extra.items()]
+    return load_config(None, sets)
+
+
+@pytest.fixture(scope="module")
+def mission(short_route, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = _cfg(short_route)
+    return run_mission(cfg, out), out
+
+
+def test_mission_finds_passes_burial_and_refinds(mission):
+    results, out = mission
+    assert results["end_status"] == "reached_end"
+    assert results["time_to_first_detection_s"] is not None
+    rows = list(csv.DictReader((out / "trajectory.csv").open()))
+    detected = np.array([int(r["detected"]) for r in rows])
+    x = np.array([float(r["true_x_m"]) for r in rows])
+    # Route is centred on its mean: x in [-20, 20]; burial 16-22 m of cable length ~ x in [-4, 2];
+    # the footprint reaches ~1 m ahead of the vehicle and the ends are half-sunk transitions.
+    before = detected[x < -6].any()
+    inside = detected[(x > -2.5) & (x < -0.5)].any()
+    after = detected[x > 4].any()
+    assert before and after and not inside
+    assert results["observation_efficiency"] > 0.6
+
+
+def test_run_folder_contents(mission):
+    results, out = mission
+    for name in (
+        "config.toml",
+        "results.json",
+        "trajectory.csv",
+        "observations.csv",
+        "posterior_snapshots.jsonl",
+        "fig_first_observation.png",
+        "fig_last_observation.png",
+    ):
+        assert (out / name).is_file(), name
+    assert json.loads((out / "results.json").read_text())["observation_efficiency"] == results["observation_efficiency"]
+    snap = json.loads((out / "posterior_snapshots.jsonl").read_text().splitlines()[-1])
+    assert len(snap["along_m"]) == len(snap["normal_mean_m"]) > 10
+
+
+def test_same_seed_same_mission(short_route, mission):
+    again = run_mission(_cfg(short_route), None)
+    first = dict(mission[0])
+    for key in ("wall_time_s", "real_time_factor"):
+        first.pop(key)
+        again.pop(key)
+    assert again == first
