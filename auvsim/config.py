@@ -196,7 +196,9 @@ class MapperConfig:
     shared_offset_frac: float = knob(
         0.95, lo=0.0, hi=0.999, doc="fraction of the prior variance that is one survey offset shared by all nodes"
     )
-    relinearize_threshold: float = knob(0.01, lo=1e-6, hi=10.0, doc="ISAM2 relinearisation threshold [m]")
+    pose_spacing_m: float = knob(
+        1.0, lo=0.0, hi=100.0, doc="travel between graph vehicle poses; frames in between share one (0: one per frame)"
+    )
     gate_sigma: float = knob(
         5.0, lo=0.0, hi=1000.0, doc="reject a detected point this many innovation sigmas off the map (0 = off)"
     )

@@ -12,24 +12,35 @@ The graph (all variables `gtsam.Point2` in the PRIOR's cable frame, metres, (alo
   with the local (non-shared) part of the prior variance, and ``c_{i+1} - c_i = prior_{i+1} -
   prior_i`` whose lateral noise is the catenary envelope over one spacing (the cable's shape
   between consecutive nodes).
-- ``v_k``: the vehicle's true horizontal position at the k-th observation frame, and ``d0``: the
-  navigation drift rate (m per m travelled, prior sigma = drift fraction). The first pose has the
-  navigation covariance as prior; consecutive ones are joined by odometry-like linear factors
+- ``v_k``: the vehicle's true horizontal position at the start of the k-th pose interval, and
+  ``d0``: the navigation drift rate (m per m travelled, prior sigma = drift fraction). A new pose
+  is opened when an observation frame comes ``pose_spacing_m`` of travel after the current pose;
+  frames in between share it, their relative measurement widened by the drift over the distance
+  since the pose (a few mm per metre: negligible against the detection error, and it keeps the
+  graph to one pose per metre instead of one per frame). The first pose has the navigation
+  covariance as prior; consecutive ones are joined by odometry-like linear factors
   ``e_k - e_{k-1} = dD * d0 + w`` (``e = x_hat - v``; ``w`` the drift over that distance), so the
-  absolute covariance grows with distance as dead reckoning reports it while frame-to-frame
+  absolute covariance grows with distance as dead reckoning reports it while pose-to-pose
   motion stays tight. Frames of one mission share their navigation error instead of each
   pretending to carry an independent one, which would average out a drift common to them.
   ``Posterior.normal_mean_m`` is the cable where the vehicle's navigation will find it (world
   estimate shifted by the estimated current navigation error); ``world_mean_m`` is the survey frame.
-- observation factors ``c_i - v_k = r``: a detected point, relative to the vehicle estimate,
-  moved along the local cable tangent to the station it corresponds to. A featureless cable
-  tells nothing about where along itself a point is, so the noise is uninformative along the
-  local tangent (only the cross-track component is observed; where the cable bends that
+- observation factors ``c_i - v_k = r``: a detected point, relative to the pose's navigation
+  estimate, moved along the local cable tangent to the station it corresponds to. A featureless
+  cable tells nothing about where along itself a point is, so the noise is uninformative along
+  the local tangent (only the cross-track component is observed; where the cable bends that
   component also involves the along axis). A point more than ``gate_sigma`` innovation sigmas off
-  the current map is rejected; a Huber or Cauchy loss (width in innovation sigmas) bounds the
-  pull of the rest. The survey-offset prior is Huber too (displaced priors are heavy-tailed).
+  the current map is rejected.
 
-ISAM2 receives only the new factors each update.
+Robust loss and linearity: every factor above is linear in its variables, so the only thing
+relinearisation would do is re-evaluate robust weights; it is what made ISAM2 re-eliminate the
+whole graph (every variable moves by more than any threshold when the shared offset is learnt).
+Instead the robust loss is applied when a point enters the graph, as one iteratively-reweighted
+least-squares step at the current estimate: the Huber (or Cauchy) weight of the point's
+innovation in innovation sigmas (map + detection, so the first sighting of a cable 70 m from its
+prior counts fully while a point far off a mapped cable does not) scales its information. ISAM2
+then solves a linear-Gaussian graph exactly with relinearisation off and receives only the new
+factors each update; the batch re-solve of the same graph gives the same answer.
 
 Uncertainty reported per node (closed form on top of the graph; why: ISAM2 gives one-variable
 marginals for ~20 us each, but the bound the planner needs is the joint ``cov(c_i - v_now)``
@@ -43,13 +54,15 @@ the update and is exact for its dominant terms):
   ``E`` the catenary envelope (`catenary.py`). Growth away from observations follows the
   envelope and saturates at the prior. Cached ``sigma_j`` are refreshed when ``j`` is observed
   again; in a linear-Gaussian graph new factors only shrink marginals, so the cache errs wide.
+  It changes only when observations enter the graph and is cached between updates.
 - relative 1-sigma (the planner's bound, ``3 * relative_sigma``): the cable relative to the
   vehicle's CURRENT estimate. Near station ``j`` last observed at distance travelled ``D_j`` this is
   the detection error plus the navigation drift accumulated since then, ``max((f (D_now - D_j))**2,
   lambda_max(P_now - P_j))`` (``f`` = drift fraction, ``P`` the reported navigation covariance:
   whichever of a bias-like drift and the reported covariance growth is larger), not the
   absolute covariance since the dive began; away from it the catenary envelope grows it, and it
-  is capped by the absolute sigma combined with the current navigation covariance.
+  is capped by the absolute sigma combined with the current navigation covariance. An update with
+  no new observation skips ISAM2 and recomputes only this bound (one vectorised pass).
 """
 
 from __future__ import annotations
@@ -70,6 +83,7 @@ from auvsim.types import CableObservation, NavEstimate, Posterior
 _PIN_SIGMA_M = 1e-3  # along coordinate of a cable node: fixed to its station
 _TANGENT_SIGMA_M = 100.0  # along the cable tangent a featureless detection carries no information
 _MIN_VAR_M2 = 1e-8
+_MIN_WEIGHT = 1e-6
 
 
 def _sym(ch: str, i: int) -> int:
@@ -92,6 +106,7 @@ class UpdateInfo:
     isam_s: float
     sigma_s: float
     total_s: float
+    new_poses: int = 0
 
 
 class CableMapper:
@@ -119,8 +134,12 @@ class CableMapper:
         )
         self.n_nodes = n
 
-        # Catenary envelope as 1-sigma per whole number of spacings (stations lie on a grid).
+        # Catenary envelope as 1-sigma per whole number of spacings (stations lie on a grid); the
+        # squared envelope between every pair of stations is tabulated once (N**2 floats, < 2 MB for
+        # a 500 m route) so a bound update is one vectorised min.
         self._env_sigma_m = envelope_from_config(h * np.arange(n), self.cfg) / 3.0
+        ii = np.arange(n)
+        self._env2_full = self._env_sigma_m[np.abs(ii[:, None] - ii[None, :])] ** 2
         self._tan_psi = float(np.tan(np.radians(self.cfg.heading_error_deg)))
 
         sig_p = float(np.median(self.prior_sigma_m))
@@ -137,8 +156,8 @@ class CableMapper:
         unary_sigma = 1.0 / np.sqrt(np.maximum(alpha, 1e-30))
 
         params = gtsam.ISAM2Params()
-        params.setRelinearizeThreshold(self.cfg.relinearize_threshold)
-        params.relinearizeSkip = 1
+        # Linear-Gaussian graph (robust weights applied at insertion): nothing to relinearise.
+        params.enableRelinearization = False
         self.isam = gtsam.ISAM2(params)
         self.all_factors = gtsam.NonlinearFactorGraph()  # kept for the batch comparison
         self._initial = gtsam.Values()
@@ -146,14 +165,20 @@ class CableMapper:
         graph = gtsam.NonlinearFactorGraph()
         values = gtsam.Values()
         s_key = _sym("s", 0)
-        # Survey offsets are heavy-tailed (priors are displaced by up to 0.9 U, a 2.7-sigma event): a
-        # Huber kernel at 1 sigma keeps a large offset from pulling accurate observations to the prior.
-        s_noise = gtsam.noiseModel.Robust.Create(
-            gtsam.noiseModel.mEstimator.Huber.Create(1.0),
-            gtsam.noiseModel.Diagonal.Sigmas(np.array([_PIN_SIGMA_M, self.shared_sigma_m])),
-        )
-        graph.add(gtsam.PriorFactorPoint2(s_key, np.zeros(2), s_noise))
-        values.insert(s_key, np.zeros(2))
+        # Survey offsets are heavy-tailed (priors are displaced by up to 0.9 U, a 2.7-sigma event): the
+        # offset prior carries a Huber kernel at 1 sigma, so a large offset does not pull accurate
+        # observations back to the prior. It is applied by IRLS: the prior factor is swapped for one
+        # with the Huber weight of the current offset estimate whenever that weight changes (rarely:
+        # only while the offset is being learnt). Kept out of `all_factors`; `batch_solve` adds it.
+        self._s_weight = 1.0
+        s_prior = self._s_prior_factor(1.0)
+        self._s_graph = gtsam.NonlinearFactorGraph()
+        self._s_graph.add(s_prior)
+        s_values = gtsam.Values()
+        s_values.insert(s_key, np.zeros(2))
+        res = self.isam.update(self._s_graph, s_values)
+        self._s_index = int(res.getNewFactorsIndices()[0])
+        self._initial.insert(s_values)
         b_key = _sym("d", 0)  # navigation drift rate [m per m travelled], shared by the mission
         graph.add(
             gtsam.PriorFactorPoint2(
@@ -185,20 +210,27 @@ class CableMapper:
         self._pending: list[tuple[CableObservation, NavEstimate]] = []
         self.observations: list[CableObservation] = []
         self.n_poses = 0
+        # Current pose: (nav estimate in the cable frame, distance travelled, ENU covariance) when opened.
         self._prev_pose: tuple[np.ndarray, float, np.ndarray] | None = None
+        # Linearisation point of every pose (relinearisation is off, so theta never changes).
+        self._pose_theta: list[np.ndarray] = []
 
         self.mean_m = self.prior_normal_m.copy()
         self._slope = np.gradient(self.mean_m, h)
+        self._slope_gain = 1.0 + self._slope**2
         self.observed = np.zeros(n, bool)
+        self._obs_idx = np.zeros(0, int)
+        self._env2_obs = np.zeros((n, 0))  # env2 columns of the observed stations
         self._graph_sigma_m = self.prior_sigma_m.copy()  # graph marginal at observed stations
         self._last_dist_m = np.zeros(n)  # distance travelled at the latest observation of a station
         self._last_cov_m2 = np.zeros((n, 2, 2))  # navigation covariance then (ENU)
         self._last_det_var_m2 = np.zeros(n)  # lateral detection variance of that observation
         self._var_s_m2 = self.shared_sigma_m**2
-        self._nav_err_last = np.zeros(2)  # estimated navigation error (x_hat - v) at the last frame, cable frame
+        self._nav_err_last = np.zeros(2)  # estimated navigation error (x_hat - v) at the last pose, cable frame
         self._drift_rate = np.zeros(2)
         self._dist_last = 0.0
         self.last_info: UpdateInfo | None = None
+        self._refresh_absolute()
         self._posterior = self._make_posterior(None, 0.0)
 
     # ----------------------------------------------------------------------------------------
@@ -207,14 +239,31 @@ class CableMapper:
         self.all_factors.push_back(graph)
         self._initial.insert(values)
 
-    def _noise(self, cov: np.ndarray, width_gain: float = 1.0) -> gtsam.noiseModel.Base:
-        base = gtsam.noiseModel.Gaussian.Covariance(cov)
-        k = self.cfg.robust_k * width_gain
+    def _s_prior_factor(self, weight: float) -> gtsam.PriorFactorPoint2:
+        sig = np.array([_PIN_SIGMA_M, self.shared_sigma_m / np.sqrt(weight)])
+        return gtsam.PriorFactorPoint2(_sym("s", 0), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(sig))
+
+    def _reweight_offset(self, s_normal_m: float) -> bool:
+        """One IRLS step of the offset prior's Huber kernel; True where the factor was swapped."""
+        z = abs(s_normal_m) / max(self.shared_sigma_m, 1e-12)
+        w = 1.0 if z <= 1.0 else 1.0 / z
+        if abs(w - self._s_weight) <= 0.05 * self._s_weight:
+            return False
+        self._s_weight = w
+        self._s_graph = gtsam.NonlinearFactorGraph()
+        self._s_graph.add(self._s_prior_factor(w))
+        res = self.isam.update(self._s_graph, gtsam.Values(), [self._s_index])
+        self._s_index = int(res.getNewFactorsIndices()[0])
+        return True
+
+    def _robust_weight(self, z: float) -> float:
+        """IRLS weight of a residual of `z` innovation sigmas under the configured loss."""
+        k = self.cfg.robust_k
         if self.cfg.robust_loss == "huber":
-            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(k), base)
+            return 1.0 if z <= k else k / z
         if self.cfg.robust_loss == "cauchy":
-            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(k), base)
-        return base
+            return 1.0 / (1.0 + (z / k) ** 2)
+        return 1.0
 
     def _drift_var_m2(self, dist_m: float | np.ndarray, cov_m2: np.ndarray, dist_now_m: float, cov_now_m2: np.ndarray):
         """Navigation drift variance accumulated between an earlier estimate and now (per axis)."""
@@ -229,16 +278,13 @@ class CableMapper:
         if len(obs.points_enu_m):
             self._pending.append((obs, nav))
 
-    def _frame_factors(
-        self, obs: CableObservation, nav: NavEstimate, graph, values, dirty: set[int]
-    ) -> tuple[int, int]:
+    def _pose_for(self, x_c: np.ndarray, dist: float, cov_enu: np.ndarray, graph, values) -> tuple[int, bool]:
+        """The pose a frame at distance `dist` attaches to; opens a new one `pose_spacing_m` after the last."""
+        if self._prev_pose is not None and dist - self._prev_pose[1] < self.cfg.pose_spacing_m:
+            return self.n_poses - 1, False
         k = self.n_poses
         vk = _sym("v", k)
-        x_c = self.frame.to_cable(np.asarray(nav.position_enu_m, float)[:2])
-        cov_enu = np.asarray(obs.nav_cov_m2, float)
-        dist = float(nav.distance_travelled_m)
         values.insert(vk, x_c)
-        nf = 1
         if self._prev_pose is None:
             cov_c = self.frame.cov_to_cable(cov_enu) + _MIN_VAR_M2 * np.eye(2)
             graph.add(gtsam.PriorFactorPoint2(vk, x_c, gtsam.noiseModel.Gaussian.Covariance(cov_c)))
@@ -265,13 +311,22 @@ class CableMapper:
                 lin.insert(key, np.zeros(2))
             graph.add(gtsam.LinearContainerFactor(jf, lin))
         self._prev_pose = (x_c, dist, cov_enu)
+        self._pose_theta.append(x_c)
         self.n_poses += 1
+        return k, True
 
-        pts_c = self.frame.to_cable(np.asarray(obs.points_enu_m, float))
+    def _frame_factors(
+        self, obs: CableObservation, nav: NavEstimate, graph, values, dirty: set[int]
+    ) -> tuple[int, int, int]:
+        x_c = self.frame.to_cable(np.asarray(nav.position_enu_m, float)[:2])
+        cov_enu = np.asarray(obs.nav_cov_m2, float)
+        dist = float(nav.distance_travelled_m)
+        pts_c = self.frame.to_cable(np.asarray(obs.points_enu_m, float).reshape(-1, 2))
         det = np.asarray(obs.detection_cov_m2, float).reshape(-1, 2, 2)
-        det_c = self.frame.cov_to_cable(det)
+        det_c = self.frame.cov_to_cable(det) if len(det) else det
         floor = self.cfg.detection_sigma_m**2
         rejected = 0
+        accepted: list[tuple[int, np.ndarray, np.ndarray, float, float]] = []
         for j, p in enumerate(pts_c):
             i = int(np.rint((p[0] - self.along_m[0]) / self.h_m))
             if i < 0 or i >= self.n_nodes:
@@ -285,76 +340,118 @@ class CableMapper:
             # Moving the point to its station along a tangent known to within psi adds lateral error.
             snap_var = (abs(da) * self._tan_psi / 3.0) ** 2
             perp_var = float(normal @ sd @ normal) + snap_var
-            cov = sd + snap_var * np.outer(normal, normal) + _TANGENT_SIGMA_M**2 * np.outer(tangent, tangent)
-            r = p + da * np.array([1.0, s]) - x_c
-            # The kernel width counts sigmas of the innovation (map + detection), not of the detection
-            # alone: ISAM2 weighs a new factor at the current estimate, and the first sighting of a
-            # cable 70 m from its prior must count fully while a point far off a mapped cable must not.
+            # The innovation is measured in sigmas of map + detection, not of the detection alone:
+            # the first sighting of a cable 70 m from its prior must count fully, a point far off a
+            # mapped cable must not.
             pred_var = float(self._posterior.relative_sigma_m[i]) ** 2
             innov = float(p[1] + da * s - self._posterior.normal_mean_m[i])
-            if self.cfg.gate_sigma > 0 and innov**2 > self.cfg.gate_sigma**2 * (pred_var + perp_var):
+            z2 = innov**2 / (pred_var + perp_var)
+            if self.cfg.gate_sigma > 0 and z2 > self.cfg.gate_sigma**2:
                 rejected += 1  # outside the gate of the current map: a false detection, not this cable
                 continue
-            gain = np.sqrt(1.0 + pred_var / max(perp_var, _MIN_VAR_M2))
-            graph.add(gtsam.BetweenFactorPoint2(vk, _sym("c", i), r, self._noise(cov, gain)))
-            nf += 1
+            w = max(self._robust_weight(float(np.sqrt(z2))), _MIN_WEIGHT)
+            cov = (sd + snap_var * np.outer(normal, normal)) / w + _TANGENT_SIGMA_M**2 * np.outer(tangent, tangent)
+            accepted.append((i, p + da * np.array([1.0, s]), cov, perp_var, s))
+        if not accepted:
+            return 0, rejected, 0
+        k, opened = self._pose_for(x_c, dist, cov_enu, graph, values)
+        x_pose, d_pose, _ = self._prev_pose
+        # A frame sharing an earlier pose sees the drift accumulated since then on top of its detection.
+        drift_var = (self.cfg.nav_drift_frac * max(dist - d_pose, 0.0)) ** 2
+        for i, p_station, cov, perp_var, s in accepted:
+            graph.add(
+                gtsam.BetweenFactorPoint2(
+                    _sym("v", k),
+                    _sym("c", i),
+                    p_station - x_pose,
+                    gtsam.noiseModel.Gaussian.Covariance(cov + drift_var * np.eye(2)),
+                )
+            )
             self.observed[i] = True
             self._last_dist_m[i] = dist
             self._last_cov_m2[i] = cov_enu
-            self._last_det_var_m2[i] = perp_var * (1.0 + s * s)  # perpendicular -> normal-axis error
+            self._last_det_var_m2[i] = (perp_var + drift_var) * (1.0 + s * s)  # perpendicular -> normal-axis error
             dirty.add(i)
-        return nf, rejected
+        return len(accepted) + int(opened), rejected, int(opened)
 
     def update(self, nav: NavEstimate) -> Posterior:
         """Add the queued observations to ISAM2 (new factors only) and return the posterior.
+
+        With nothing queued ISAM2 is skipped and only the vehicle-relative bound is recomputed.
 
         Args:
             nav: the current navigation estimate (for the vehicle-relative bound).
         """
         t0 = time.perf_counter()
-        graph = gtsam.NonlinearFactorGraph()
-        values = gtsam.Values()
-        dirty: set[int] = set()
-        n_frames, n_factors, rejected = len(self._pending), 0, 0
-        for obs, nav_k in self._pending:
-            nf, rj = self._frame_factors(obs, nav_k, graph, values, dirty)
-            n_factors += nf
-            rejected += rj
-        self._pending.clear()
+        n_frames, n_factors, rejected, n_poses = len(self._pending), 0, 0, 0
         if n_frames:
-            self._add(graph, values)
-            est = self.isam.calculateEstimate()
-            self.mean_m = gtsam.utilities.extractPoint2(est)[: self.n_nodes, 1]
-            x_last, d_last, _ = self._prev_pose
-            self._nav_err_last = x_last - est.atPoint2(_sym("v", self.n_poses - 1))
-            self._drift_rate = np.asarray(est.atPoint2(_sym("d", 0)), float)
-            self._dist_last = d_last
-            self._slope = np.gradient(self.mean_m, self.h_m)
-            for i in dirty:
-                self._graph_sigma_m[i] = np.sqrt(self.isam.marginalCovariance(_sym("c", i))[1, 1])
-            self._var_s_m2 = float(self.isam.marginalCovariance(_sym("s", 0))[1, 1])
+            graph = gtsam.NonlinearFactorGraph()
+            values = gtsam.Values()
+            dirty: set[int] = set()
+            for obs, nav_k in self._pending:
+                nf, rj, npz = self._frame_factors(obs, nav_k, graph, values, dirty)
+                n_factors += nf
+                rejected += rj
+                n_poses += npz
+            self._pending.clear()
+            if graph.size():
+                self._add(graph, values)
+                self._refresh_from_graph(dirty)
         t1 = time.perf_counter()
         self._posterior = self._make_posterior(nav, float(nav.t_s))
         t2 = time.perf_counter()
-        self.last_info = UpdateInfo(n_frames, n_factors, rejected, t1 - t0, t2 - t1, t2 - t0)
+        self.last_info = UpdateInfo(n_frames, n_factors, rejected, t1 - t0, t2 - t1, t2 - t0, n_poses)
         return self._posterior
 
-    def _make_posterior(self, nav: NavEstimate | None, t_s: float) -> Posterior:
+    def _refresh_from_graph(self, dirty: set[int]) -> None:
+        """Read the new estimate and the marginals of the stations just observed out of ISAM2."""
+        # Relinearisation is off, so the estimate is theta + delta with theta as inserted; the delta
+        # vector is ordered by key: c_0..c_{N-1}, d0, s0, v_0..v_{K-1} (symbol chars c < d < s < v).
+        delta = self.isam.getDelta().vector()
+        n = self.n_nodes
+        for _ in range(3):  # IRLS on the offset prior; converges in one or two swaps
+            if not self._reweight_offset(float(delta[2 * n + 3])):
+                break
+            delta = self.isam.getDelta().vector()
+        self.mean_m = self.prior_normal_m + delta[1 : 2 * n : 2]
+        self._drift_rate = delta[2 * n : 2 * n + 2].copy()
+        if self.n_poses:
+            x_last, d_last, _ = self._prev_pose
+            v_last = self._pose_theta[-1] + delta[len(delta) - 2 :]
+            self._nav_err_last = x_last - v_last
+            self._dist_last = d_last
+        self._slope = np.gradient(self.mean_m, self.h_m)
+        self._slope_gain = 1.0 + self._slope**2
+        for i in dirty:
+            self._graph_sigma_m[i] = np.sqrt(self.isam.marginalCovariance(_sym("c", i))[1, 1])
+        self._var_s_m2 = float(self.isam.marginalCovariance(_sym("s", 0))[1, 1])
+        idx = np.flatnonzero(self.observed)
+        if len(idx) != len(self._obs_idx):
+            self._env2_obs = self._env2_full[:, idx]
+        self._obs_idx = idx
+        self._refresh_absolute()
+
+    def _refresh_absolute(self) -> None:
+        """Absolute sigma per node: changes only when observations enter the graph."""
         far = np.sqrt(self._var_s_m2 + self.local_var_m2)
         sigma = np.minimum(self.prior_sigma_m, far)
-        idx = np.flatnonzero(self.observed)
+        if len(self._obs_idx):
+            near = np.min(self._env2_obs + self._graph_sigma_m[self._obs_idx] ** 2, axis=1)
+            sigma = np.minimum(sigma, np.sqrt(near))
+        self._abs_sigma_m = sigma
+
+    def _make_posterior(self, nav: NavEstimate | None, t_s: float) -> Posterior:
+        sigma = self._abs_sigma_m
+        idx = self._obs_idx
         cov_now = np.asarray(nav.position_cov_m2, float) if nav is not None else np.zeros((2, 2))
-        slope_gain = 1.0 + self._slope**2  # a vehicle error along the cable shifts a sloped cable laterally
-        if len(idx):
-            env2 = self._env_sigma_m[np.abs(np.arange(self.n_nodes)[:, None] - idx[None, :])] ** 2  # (N, M)
-            sigma = np.minimum(sigma, np.sqrt(np.min(self._graph_sigma_m[idx] ** 2 + env2, axis=1)))
-        rel = np.sqrt(sigma**2 + float(_lambda_max_2x2(cov_now)) * slope_gain)
+        slope_gain = self._slope_gain  # a vehicle error along the cable shifts a sloped cable laterally
+        rel2 = sigma**2 + float(_lambda_max_2x2(cov_now)) * slope_gain
         if len(idx) and nav is not None:
             drift = self._drift_var_m2(
                 self._last_dist_m[idx], self._last_cov_m2[idx], nav.distance_travelled_m, cov_now
             )
             anchor = self._last_det_var_m2[idx] + drift * slope_gain[idx]
-            rel = np.minimum(rel, np.sqrt(np.min(anchor + env2, axis=1)))
+            rel2 = np.minimum(rel2, np.min(self._env2_obs + anchor, axis=1))
         # The vehicle will find the cable shifted by its current navigation error, extrapolated with
         # the estimated drift rate; a sloped cable also shifts laterally by an along error.
         nav_mean = self.mean_m.copy()
@@ -365,8 +462,8 @@ class CableMapper:
             along_m=self.along_m.copy(),
             normal_mean_m=nav_mean,
             world_mean_m=self.mean_m.copy(),
-            normal_sigma_m=sigma,
-            relative_sigma_m=rel,
+            normal_sigma_m=sigma.copy(),
+            relative_sigma_m=np.sqrt(rel2),
             t_s=t_s,
         )
 
@@ -390,7 +487,7 @@ class CableMapper:
             "relative_sigma_m": p.relative_sigma_m.round(5).tolist(),
             "n_observations": len(self.observations),
             "n_poses": self.n_poses,
-            "n_factors": int(self.all_factors.size()),
+            "n_factors": int(self.all_factors.size()) + 1,
         }
 
     def batch_solve(self) -> tuple[np.ndarray, float]:
@@ -400,7 +497,9 @@ class CableMapper:
             (normal mean per node [m], seconds taken).
         """
         t0 = time.perf_counter()
-        lm = gtsam.LevenbergMarquardtOptimizer(self.all_factors, self._initial, gtsam.LevenbergMarquardtParams())
+        graph = gtsam.NonlinearFactorGraph(self.all_factors)
+        graph.push_back(self._s_graph)
+        lm = gtsam.LevenbergMarquardtOptimizer(graph, self._initial, gtsam.LevenbergMarquardtParams())
         est = lm.optimize()
         mean = gtsam.utilities.extractPoint2(est)[: self.n_nodes, 1]
         return mean, time.perf_counter() - t0
