@@ -27,10 +27,8 @@ def fake_mission(cfg: Config, out_dir=None, *, progress: bool = False) -> dict:
         [cfg.route.path, LEVEL_INDEX[cfg.displacement.level], cfg.displacement.trial, cfg.run.seed]
     )
     eff = 0.6 + 0.3 * rng.random() + (0.05 if cfg.planner.kind == "improved" else 0.0)
-    # A stray global draw: the executors seed the global generator from the config, so it repeats too.
-    jitter = 1e-6 * np.random.random()
     out = {
-        "observation_efficiency": float(eff + jitter),
+        "observation_efficiency": float(eff),
         "time_to_first_detection_s": float(rng.uniform(10, 100)),
         "distance_m": float(rng.uniform(100, 500)),
         "n_observations": int(rng.integers(50, 300)),
@@ -41,6 +39,11 @@ def fake_mission(cfg: Config, out_dir=None, *, progress: bool = False) -> dict:
     if cfg.planner.return_pass:
         out["return_pass_efficiency"] = float(min(1.0, eff + 0.05))
     return out
+
+
+def global_rng_mission(cfg: Config, out_dir=None, *, progress: bool = False) -> dict:
+    """A mission that (wrongly) draws from the global generator."""
+    return {"observation_efficiency": float(np.random.random())}
 
 
 def calls(out_dir) -> int:
@@ -54,3 +57,14 @@ def test_fake_mission_depends_on_the_grid_axes(tmp_path):
     ra, rb = fake_mission(a, tmp_path), fake_mission(b)
     assert ra["observation_efficiency"] != rb["observation_efficiency"]
     assert calls(tmp_path) == 1
+
+
+def test_execute_run_seeds_the_global_generator_from_the_config(tmp_path):
+    from auvsim.experiments.executors import execute_run
+    from auvsim.experiments.grid import table3_grid
+
+    a, b = (s.to_dict() for s in table3_grid(Config(), trials=2, paths=[1], levels=["low"]))
+    first = execute_run(a, str(tmp_path), global_rng_mission)
+    np.random.random()  # whatever ran before in this process does not matter
+    assert execute_run(a, str(tmp_path), global_rng_mission)["results"] == first["results"]
+    assert execute_run(b, str(tmp_path), global_rng_mission)["results"] != first["results"]

@@ -157,41 +157,55 @@ def run_local_pool(
 
     pool = new_pool(workers)
     inflight: dict[Future, dict] = {}
-    try:
-        while pending or inflight:
-            while pending and len(inflight) < workers:
-                s = pending.popleft()
-                inflight[pool.submit(execute_run, s, out_root, run_fn)] = s
-            done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-            broken = False
-            for f in done:
-                s = inflight.pop(f)
-                if isinstance(f.exception(), BrokenProcessPool):
-                    suspects.append(s)
-                    broken = True
-                else:
-                    on_record(f.result())
-            if broken:
-                wait(inflight)  # a broken pool fails all its futures at once
-                for f, s in inflight.items():
-                    if isinstance(f.exception(), BrokenProcessPool):
-                        suspects.append(s)
-                    else:
-                        on_record(f.result())
-                inflight.clear()
-                pool.shutdown(wait=False, cancel_futures=True)
-                pool = new_pool(workers)
-        for s in suspects:
-            f = pool.submit(execute_run, s, out_root, run_fn)
-            inflight[f] = s
-            wait([f])
-            inflight.clear()
+
+    def settle(futures: Iterable[Future]) -> bool:
+        """Record finished runs; runs lost with a broken pool become suspects. True if the pool broke."""
+        broken = False
+        for f in futures:
+            s = inflight.pop(f)
             if isinstance(f.exception(), BrokenProcessPool):
-                on_record(failed_record(s, WORKER_DIED))
-                pool.shutdown(wait=False, cancel_futures=True)
-                pool = new_pool(workers)
+                suspects.append(s)
+                broken = True
             else:
                 on_record(f.result())
+        return broken
+
+    try:
+        while pending or inflight:
+            broken = False
+            while pending and len(inflight) < workers and not broken:
+                s = pending.popleft()
+                try:
+                    inflight[pool.submit(execute_run, s, out_root, run_fn)] = s
+                except BrokenProcessPool:  # a worker died since the last completion
+                    pending.appendleft(s)
+                    broken = True
+            if not broken:
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                broken = settle(done)
+            if broken:
+                wait(inflight)  # a broken pool fails all its futures at once
+                settle(list(inflight))
+                pool.shutdown(wait=False, cancel_futures=True)
+                pool = new_pool(workers)
+        # Each suspect alone: if the pool breaks now, this run is what kills its worker.
+        for s in suspects:
+            for _attempt in range(2):
+                try:
+                    f = pool.submit(execute_run, s, out_root, run_fn)
+                except BrokenProcessPool:
+                    pool = new_pool(workers)
+                    continue
+                wait([f])
+                if isinstance(f.exception(), BrokenProcessPool):
+                    on_record(failed_record(s, WORKER_DIED))
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    pool = new_pool(workers)
+                else:
+                    on_record(f.result())
+                break
+            else:
+                on_record(failed_record(s, WORKER_DIED))
     except BaseException:
         _kill_pool(pool)
         raise
