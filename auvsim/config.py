@@ -202,6 +202,9 @@ class MapperConfig:
     gate_sigma: float = knob(
         5.0, lo=0.0, hi=1000.0, doc="reject a detected point this many innovation sigmas off the map (0 = off)"
     )
+    heading_from_data: bool = knob(
+        True, doc="widen heading_error_deg to the cable/map heading disagreement observed along the route"
+    )
     prior_correlation_m: float = knob(
         100.0, lo=1.0, hi=1e5, doc="along-route correlation length of the prior's local (non-shared) error"
     )

@@ -138,13 +138,17 @@ def test_false_detection_burst_moves_posterior_less_than_tolerance(loss):
     assert np.max(np.abs(_burst_run("none", True) - _burst_run("none", False))) > 1.0
 
 
-def _trial(path: int, seed: int, checkpoints: int = 4):
+def _trial(path: int, seed: int, checkpoints: int = 4, cfg: MapperConfig | None = None):
     route = reference_route(path, seed)
     prior = make_prior(route, DisplacementConfig(level="high", trial=seed), seed)
-    m = CableMapper(prior, MapperConfig())
+    m = CableMapper(prior, cfg or MapperConfig())
     frames = tracking_stream(route, np.random.default_rng(seed), speed_mps=1.0)
     tn = truth_normal_at(route, prior.frame, m.along_m)
-    rms = [float(np.sqrt(np.mean((tn - m.posterior().normal_mean_m) ** 2)))]
+    # Stations past the ends of the true cable (the prior is rotated and displaced, so its stations
+    # overhang the cable's along extent by metres on deep routes) have no truth to contain.
+    t_along = prior.frame.to_cable(route.points_enu_m[:, :2])[:, 0]
+    has_truth = (m.along_m >= t_along.min()) & (m.along_m <= t_along.max())
+    rms = [float(np.sqrt(np.mean((tn - m.posterior().normal_mean_m)[has_truth] ** 2)))]
     marks = set(np.linspace(0, len(frames) - 1, checkpoints + 1).astype(int)[1:])
     inside, inside_rel = [], []
     for k, f in enumerate(frames):
@@ -158,9 +162,9 @@ def _trial(path: int, seed: int, checkpoints: int = 4):
                 (prior.frame.origin_xy_m[0] - e[0], prior.frame.origin_xy_m[1] - e[1]), prior.frame.bearing_rad
             )
             seen = truth_normal_at(route, seen_frame, m.along_m)
-            rms.append(float(np.sqrt(np.mean((tn - post.world_mean_m) ** 2))))
-            inside.append(np.abs(tn - post.world_mean_m) <= 3 * post.normal_sigma_m)
-            inside_rel.append(np.abs(seen - post.normal_mean_m) <= 3 * post.relative_sigma_m)
+            rms.append(float(np.sqrt(np.mean((tn - post.world_mean_m)[has_truth] ** 2))))
+            inside.append((np.abs(tn - post.world_mean_m) <= 3 * post.normal_sigma_m)[has_truth])
+            inside_rel.append((np.abs(seen - post.normal_mean_m) <= 3 * post.relative_sigma_m)[has_truth])
     return np.array(rms), np.concatenate(inside), np.concatenate(inside_rel)
 
 
@@ -175,6 +179,27 @@ def test_consistency_over_50_seeded_trials_shallow_route():
     med = np.median(rms, axis=0)
     assert med[1] < 0.2 * med[0]
     assert np.all(med[2:] <= 1.15 * med[1])
+
+
+def test_consistency_over_50_seeded_trials_deep_route():
+    """Path 1: 77.5 m prior uncertainty, meander slopes up to +-0.5, two buried sections.
+
+    The prior is displaced by 70 m, which at its small rotation also shifts it metres along the
+    cable: its local direction then disagrees with the meandering cable by 20-40 deg, and the
+    bound between and beyond observed stretches must widen to match (heading_from_data).
+    """
+    rms, ins, ins_rel = zip(*[_trial(1, seed) for seed in range(50)], strict=True)
+    assert np.mean(np.concatenate(ins)) >= 0.99
+    assert np.mean(np.concatenate(ins_rel)) >= 0.99
+    med = np.median(np.array(rms), axis=0)
+    assert med[1] < 0.05 * med[0]  # the 70 m survey offset is gone after the first quarter
+    assert np.all(np.diff(med[1:]) < 0)  # and the error keeps falling as the route is mapped
+
+
+def test_deep_route_without_heading_from_data_is_overconfident():
+    """The same trials with the configured 15 deg heading term alone: gaps and ends fall outside."""
+    ins = [_trial(1, seed, cfg=MapperConfig(heading_from_data=False))[1] for seed in range(50)]
+    assert np.mean(np.concatenate(ins)) < 0.98
 
 
 def test_batch_resolve_agrees_with_isam2_and_snapshot_is_json():

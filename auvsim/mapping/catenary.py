@@ -28,7 +28,10 @@ Defaults (MapperConfig): ``w = 8 N/m`` (light-weight deep-sea telecom cable, ~17
 ``mu = 0.6`` (lateral cable/pipe-soil friction 0.3-1.0 on sand and clay, DNV-RP-F109 / DNV-RP-F114);
 ``T = 2000 N`` (residual bottom tension of a few kN in controlled-slack lay); together
 ``a = 417 m``; ``psi = 15 deg`` (3-sigma heading disagreement between cable and map at an observed
-point; a survey-grade route map rarely disagrees more). With no tension (``T = 0``) a cable can
+point; a survey-grade route map rarely disagrees more). The mapper widens ``psi`` to the
+disagreement it observes (``MapperConfig.heading_from_data``): a prior displaced by tens of
+metres is also shifted along the cable, and on a meandering route its direction is then off by
+far more than 15 deg. With no tension (``T = 0``) a cable can
 take any curve and the envelope saturates at once.
 """
 

@@ -52,7 +52,10 @@ the update and is exact for its dominant terms):
   (E(|a_i - a_j|) / 3)**2))`` over observed stations ``j``, with ``sigma_j`` the graph marginal at
   ``j`` (which holds the vehicle's uncertainty at observation time through the pose chain) and
   ``E`` the catenary envelope (`catenary.py`). Growth away from observations follows the
-  envelope and saturates at the prior. Cached ``sigma_j`` are refreshed when ``j`` is observed
+  envelope and saturates at the prior. The envelope's heading term is the configured angle or,
+  with ``heading_from_data``, three times the RMS slope of the posterior's departure from the
+  prior over consecutive observed stations where that is larger (a deep-water prior displaced by
+  70 m is also shifted metres along a meandering cable, so its direction disagrees by 20-40 deg). Cached ``sigma_j`` are refreshed when ``j`` is observed
   again; in a linear-Gaussian graph new factors only shrink marginals, so the cache errs wide.
   It changes only when observations enter the graph and is cached between updates.
 - relative 1-sigma (the planner's bound, ``3 * relative_sigma``): the cable relative to the
@@ -76,7 +79,7 @@ import numpy as np
 from auvsim.cable_frame import CableFrame
 from auvsim.config import MapperConfig
 from auvsim.errors import ConfigError
-from auvsim.mapping.catenary import envelope_from_config
+from auvsim.mapping.catenary import catenary_envelope
 from auvsim.routes import PriorMap
 from auvsim.types import CableObservation, NavEstimate, Posterior
 
@@ -137,10 +140,9 @@ class CableMapper:
         # Catenary envelope as 1-sigma per whole number of spacings (stations lie on a grid); the
         # squared envelope between every pair of stations is tabulated once (N**2 floats, < 2 MB for
         # a 500 m route) so a bound update is one vectorised min.
-        self._env_sigma_m = envelope_from_config(h * np.arange(n), self.cfg) / 3.0
-        ii = np.arange(n)
-        self._env2_full = self._env_sigma_m[np.abs(ii[:, None] - ii[None, :])] ** 2
-        self._tan_psi = float(np.tan(np.radians(self.cfg.heading_error_deg)))
+        self._tan_psi_cfg = float(np.tan(np.radians(self.cfg.heading_error_deg)))
+        self._obs_idx = np.zeros(0, int)
+        self._set_heading(self._tan_psi_cfg)
 
         sig_p = float(np.median(self.prior_sigma_m))
         self.shared_sigma_m = np.sqrt(self.cfg.shared_offset_frac) * sig_p
@@ -219,8 +221,6 @@ class CableMapper:
         self._slope = np.gradient(self.mean_m, h)
         self._slope_gain = 1.0 + self._slope**2
         self.observed = np.zeros(n, bool)
-        self._obs_idx = np.zeros(0, int)
-        self._env2_obs = np.zeros((n, 0))  # env2 columns of the observed stations
         self._graph_sigma_m = self.prior_sigma_m.copy()  # graph marginal at observed stations
         self._last_dist_m = np.zeros(n)  # distance travelled at the latest observation of a station
         self._last_cov_m2 = np.zeros((n, 2, 2))  # navigation covariance then (ENU)
@@ -238,6 +238,42 @@ class CableMapper:
         self.isam.update(graph, values)
         self.all_factors.push_back(graph)
         self._initial.insert(values)
+
+    def _set_heading(self, tan_psi: float) -> None:
+        """Tabulate the envelope for a 3-sigma cable/map heading disagreement of atan(tan_psi)."""
+        n = self.n_nodes
+        self._tan_psi = tan_psi
+        cfg = self.cfg
+        self._env_sigma_m = (
+            catenary_envelope(
+                self.h_m * np.arange(n),
+                cfg.submerged_weight_npm,
+                cfg.friction_coeff,
+                cfg.lay_tension_n,
+                float(np.degrees(np.arctan(tan_psi))),
+            )
+            / 3.0
+        )
+        ii = np.arange(n)
+        self._env2_full = self._env_sigma_m[np.abs(ii[:, None] - ii[None, :])] ** 2
+        self._env2_obs = self._env2_full[:, self._obs_idx]
+
+    def _heading_from_data(self) -> None:
+        """Widen the envelope's heading term to the cable/map heading disagreement the observations show.
+
+        The configured angle is a floor. A deep-water prior displaced by tens of metres at a small
+        rotation is also shifted ALONG the cable by metres, so on a meandering route its local
+        direction disagrees with the cable's by far more than a survey-grade map would (slopes of
+        +-0.5 shifted by 5 m); where consecutive stations are both observed, the disagreement is the
+        slope of the posterior's departure from the prior, and three times its RMS is the 3-sigma angle.
+        """
+        pairs = self.observed[:-1] & self.observed[1:]
+        if not self.cfg.heading_from_data or pairs.sum() < 5:
+            return
+        dev_slope = np.diff(self.mean_m - self.prior_normal_m)[pairs] / self.h_m
+        t = max(self._tan_psi_cfg, 3.0 * float(np.sqrt(np.mean(dev_slope**2))))
+        if abs(t - self._tan_psi) > 0.05 * self._tan_psi:
+            self._set_heading(t)
 
     def _s_prior_factor(self, weight: float) -> gtsam.PriorFactorPoint2:
         sig = np.array([_PIN_SIGMA_M, self.shared_sigma_m / np.sqrt(weight)])
@@ -427,8 +463,9 @@ class CableMapper:
         self._var_s_m2 = float(self.isam.marginalCovariance(_sym("s", 0))[1, 1])
         idx = np.flatnonzero(self.observed)
         if len(idx) != len(self._obs_idx):
-            self._env2_obs = self._env2_full[:, idx]
+            self._env2_obs = self._env2_full[:, idx]  # env2 columns of the observed stations
         self._obs_idx = idx
+        self._heading_from_data()
         self._refresh_absolute()
 
     def _refresh_absolute(self) -> None:
