@@ -57,6 +57,10 @@ the update and is exact for its dominant terms):
   prior over consecutive observed stations where that is larger (a deep-water prior displaced by
   70 m is also shifted metres along a meandering cable, so its direction disagrees by 20-40 deg). Cached ``sigma_j`` are refreshed when ``j`` is observed
   again; in a linear-Gaussian graph new factors only shrink marginals, so the cache errs wide.
+  ``sigma_j`` is floored at the combination of the reported navigation variance at the
+  observation (normal-axis, with the slope coupling) and the prior variance: below it the graph
+  would be claiming absolute knowledge drawn only from matching the observed meander to the
+  prior's shape, whose along registration is off by metres on a displaced deep-water prior.
   It changes only when observations enter the graph and is cached between updates.
 - relative 1-sigma (the planner's bound, ``3 * relative_sigma``): the cable relative to the
   vehicle's CURRENT estimate. Near station ``j`` last observed at distance travelled ``D_j`` this is
@@ -458,8 +462,17 @@ class CableMapper:
             self._dist_last = d_last
         self._slope = np.gradient(self.mean_m, self.h_m)
         self._slope_gain = 1.0 + self._slope**2
+        # Floor on an observed station's absolute sigma: what the vehicle's reported navigation then
+        # and the prior there can honestly say together. Below it the graph would be claiming
+        # absolute knowledge it can only have drawn from matching the observed shape to the prior's,
+        # whose along registration is in truth off by metres on a displaced deep-water prior.
         for i in dirty:
-            self._graph_sigma_m[i] = np.sqrt(self.isam.marginalCovariance(_sym("c", i))[1, 1])
+            cov_c = self.frame.cov_to_cable(self._last_cov_m2[i])
+            s = float(self._slope[i])
+            nav_var = cov_c[1, 1] - 2.0 * s * cov_c[0, 1] + s * s * cov_c[0, 0]
+            floor = 1.0 / (1.0 / max(nav_var, _MIN_VAR_M2) + 1.0 / self.prior_sigma_m[i] ** 2)
+            marg = float(self.isam.marginalCovariance(_sym("c", i))[1, 1])
+            self._graph_sigma_m[i] = np.sqrt(max(marg, floor))
         self._var_s_m2 = float(self.isam.marginalCovariance(_sym("s", 0))[1, 1])
         idx = np.flatnonzero(self.observed)
         if len(idx) != len(self._obs_idx):
