@@ -219,6 +219,42 @@ def test_batch_resolve_agrees_with_isam2_and_snapshot_is_json():
     assert len(snap["normal_sigma_m"]) == m.n_nodes and snap["n_observations"] == len(m.observations)
 
 
+def test_frames_sharing_a_pose_give_the_same_map_as_a_pose_per_frame():
+    """One graph pose per metre of travel (frames in between share it) changes the map by millimetres."""
+    route = reference_route(1, 4)
+    prior = make_prior(route, DisplacementConfig(level="high", trial=4), 4)
+    frames = tracking_stream(route, np.random.default_rng(4), speed_mps=0.25, end_arc_m=40.0)
+    posts, poses = [], []
+    for spacing in (0.0, 1.0):
+        m = CableMapper(prior, MapperConfig(pose_spacing_m=spacing))
+        for f in frames:
+            if f.observation is not None:
+                m.add_observation(f.observation, f.nav)
+            post = m.update(f.nav)
+        posts.append(post)
+        poses.append(m.n_poses)
+    assert poses[1] < poses[0] / 3
+    seen = posts[0].normal_sigma_m < 1.0
+    assert np.max(np.abs(posts[0].normal_mean_m - posts[1].normal_mean_m)[seen]) < 0.03
+    assert np.allclose(posts[0].relative_sigma_m[seen], posts[1].relative_sigma_m[seen], rtol=0.1)
+
+
+def test_update_without_observations_only_grows_the_relative_bound():
+    prior = _straight_prior(length_m=60.0, sigma_m=5.0)
+    m = CableMapper(prior, MapperConfig())
+    for k, x in enumerate(np.arange(10.0, 20.0, 1.0)):
+        nav = _nav(x, 0.5, float(k))
+        m.add_observation(_obs([[x, 0.5]], nav), nav)
+    first = m.update(_nav(20.0, 0.5, 10.0))
+    n_factors = m.isam.getFactorsUnsafe().size()
+    later = m.update(_nav(60.0, 0.5, 50.0, sigma=0.3))
+    assert m.last_info.new_factors == 0 and m.isam.getFactorsUnsafe().size() == n_factors
+    assert np.array_equal(later.world_mean_m, first.world_mean_m)
+    assert np.array_equal(later.normal_sigma_m, first.normal_sigma_m)
+    j = _station_normal(m, 15.0)
+    assert later.relative_sigma_m[j] > first.relative_sigma_m[j]
+
+
 def test_relative_bound_is_drift_since_observation_not_absolute():
     """Freshly observed cable is bounded by the drift since, far tighter than the dive's absolute covariance."""
     prior = _straight_prior(length_m=60.0, sigma_m=10.0)
