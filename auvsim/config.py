@@ -232,7 +232,7 @@ class PlannerConfig:
     end_margin_m: float = knob(2.0, lo=0.0, hi=100.0, doc="mission ends this far past the prior's far end (along)")
     return_pass: bool = knob(False, doc="after the far end, return along the posterior to observe missed sections")
     # improved planner only
-    weave_sigma_factor: float = knob(1.0, lo=0.1, hi=3.0, doc="improved: narrow weave half-width in relative sigmas")
+    weave_sigma_factor: float = knob(2.0, lo=0.1, hi=3.0, doc="improved: weave half-width in relative sigmas (the bound is 3)")
     widen_after_m: float = knob(25.0, lo=1.0, hi=1000.0, doc="improved: along distance without detection before widening to the full bound")
     backtrack_min_gap_m: float = knob(1.5, lo=0.0, hi=100.0, doc="improved: re-find this far past the frontier triggers a backtrack")
     extrapolate_m: float = knob(15.0, lo=0.0, hi=500.0, doc="improved: along distance over which the local slope is extrapolated")

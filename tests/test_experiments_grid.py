@@ -94,3 +94,15 @@ def test_robustness_cases_leave_the_envelope_on_the_deep_routes():
     assert nominal["slope_rms"] < 0.1
     # the shallow routes' std is capped at U = 1.5 m by the displacement section
     assert by_path[4]["shape_std_m"] <= 1.5 + 1e-6
+
+
+def test_committed_grid_files_validate():
+    from pathlib import Path
+
+    from auvsim.config import Config
+    from auvsim.experiments.grid import load_grid_file
+
+    grids = sorted((Path(__file__).resolve().parent.parent / "experiments" / "grids").glob("*.toml"))
+    assert grids
+    for g in grids:
+        assert load_grid_file(g, Config()) is not None
