@@ -92,7 +92,8 @@ def footprint_intervals(
         return np.zeros((0, 2))
     h = 0.5 * (spacing_m if spacing_m is not None else float(np.median(np.diff(arc))))
     idx = np.flatnonzero(inside)
-    breaks = np.flatnonzero(np.diff(idx) > 1)
+    # A gap in index or in arc length (a subset of the polyline was passed in) splits the run.
+    breaks = np.flatnonzero((np.diff(idx) > 1) | (np.diff(arc[idx]) > 3.0 * h))
     starts = np.concatenate([[idx[0]], idx[breaks + 1]])
     ends = np.concatenate([idx[breaks], [idx[-1]]])
     lo = np.maximum(arc[starts] - h, arc[0])

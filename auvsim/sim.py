@@ -105,6 +105,9 @@ class Mission:
         self._cable_xy = self.route.points_enu_m[:, :2]
         self._exposed = self.route.exposed_intervals_m
         self._spacing_m = float(np.median(np.diff(self._arc_m)))
+        from scipy.spatial import cKDTree
+
+        self._cable_tree = cKDTree(self._cable_xy)
         self._start()
 
     def _start(self) -> None:
@@ -123,11 +126,11 @@ class Mission:
         from auvsim.perception import footprint_quad
 
         quad = footprint_quad(truth_pose, self.intrinsics)
-        lo, hi = quad.min(axis=0) - 1.0, quad.max(axis=0) + 1.0
-        near = np.all((self._cable_xy >= lo) & (self._cable_xy <= hi), axis=1)
-        if not near.any():
+        centre = quad.mean(axis=0)
+        radius = float(np.max(np.linalg.norm(quad - centre, axis=1))) + self._spacing_m
+        idx = np.sort(np.asarray(self._cable_tree.query_ball_point(centre, radius), dtype=int))
+        if len(idx) == 0:
             return np.zeros((0, 2))
-        idx = np.flatnonzero(near)
         iv = footprint_intervals(self._arc_m[idx], self._cable_xy[idx], quad, self._spacing_m)
         seen = intersect_intervals(iv, self._exposed)
         if len(seen):
@@ -361,7 +364,7 @@ class _VideoWriter:
 
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self.writer = imageio.get_writer(str(path), fps=max(fps, 1.0), codec="libx264", quality=6, macro_block_size=8)
+        self.writer = imageio.get_writer(str(path), fps=max(fps, 1.0), codec="libx264", quality=4, macro_block_size=8)
 
     def add(self, rgb: np.ndarray, det: Detection | None, mode: str) -> None:
         import cv2

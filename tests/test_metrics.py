@@ -48,3 +48,13 @@ def test_footprint_intervals_on_straight_cable():
     assert len(iv) == 1
     assert iv[0, 0] == pytest.approx(2.0, abs=0.06) and iv[0, 1] == pytest.approx(4.0, abs=0.06)
     assert len(footprint_intervals(s, cable, quad + [0, 5])) == 0
+
+
+def test_footprint_intervals_split_on_subset_gaps():
+    s = np.arange(0, 10.0001, 0.1)
+    cable = np.column_stack([s, np.zeros_like(s)])
+    keep = (s < 3) | (s > 6)  # a caller passing only nearby samples leaves an arc gap
+    quad = np.array([[-1.0, -1], [11.0, -1], [11.0, 1], [-1.0, 1]])
+    iv = footprint_intervals(s[keep], cable[keep], quad, spacing_m=0.1)
+    assert len(iv) == 2
+    assert iv[0, 1] < 3.1 and iv[1, 0] > 5.9

@@ -132,8 +132,9 @@ class PaperPlanner:
         self.lost_frames = 0
         self.track_line: tuple[np.ndarray, np.ndarray] | None = None
         self.returning_pass = False
-        self.direction = 1.0  # +1 searching towards the far end; -1 searching back (cable never found)
+        self.direction = 1.0  # +1 towards the far end; -1 back (cable never found, or the return pass)
         self.ever_detected = False
+        self.rp_tracking = False
 
     # --- helpers in the cable frame -------------------------------------------------------
     def _cmd(self, start_an: np.ndarray, end_an: np.ndarray, mode: str, **info) -> PlanCommand:
@@ -243,18 +244,23 @@ class PaperPlanner:
         return self._search(view, nav_an)
 
     def _return_pass(self, view: PosteriorView, nav_an: np.ndarray, det: Detection | None) -> PlanCommand:
-        """Future work of the paper: come back along the posterior in reverse, tracking where seen."""
-        if nav_an[0] <= self.along_start_m:
+        """Future work of the paper: come back in reverse, tracking where the cable is seen and
+        zig-zagging within the posterior bound (narrow where the cable was seen) where it is not."""
+        self.direction = -1.0
+        if nav_an[0] <= self.along_start_m - self.cfg.end_margin_m:
             return self._done(nav_an, "reached_end_after_return_pass")
         if det is not None:
-            self.lost_frames = 0
+            self.lost_frames, self.leg, self.rp_tracking = 0, None, True
             cmd = self._track_target(det, view, nav_an, -1.0)
             return PlanCommand(cmd.start_xy_enu_m, cmd.end_xy_enu_m, RETURN_PASS, info=cmd.info)
-        # Follow the posterior mean backwards; its 3-sigma band is narrow where the cable was seen.
-        a = nav_an[0]
-        target = np.array([a - self.cfg.track_lookahead_m, float(view.mean(a - self.cfg.track_lookahead_m))])
-        start = np.array([a, float(view.mean(a))])
-        return self._cmd(start, target, RETURN_PASS)
+        if self.rp_tracking:
+            self.lost_frames += 1
+            if self.lost_frames <= self.cfg.track_hold_frames and self.track_line is not None:
+                cmd = self._cmd(*self.track_line, RETURN_PASS, holding=True)
+                return cmd
+            self.rp_tracking = False
+        cmd = PaperPlanner._search(self, view, nav_an)
+        return PlanCommand(cmd.start_xy_enu_m, cmd.end_xy_enu_m, RETURN_PASS, info=cmd.info)
 
 
 class ImprovedPlanner(PaperPlanner):
@@ -273,7 +279,7 @@ class ImprovedPlanner(PaperPlanner):
         self.footprint_half_width_m = 0.8
 
     def _centre_and_width(self, view: PosteriorView, nav_an: np.ndarray):
-        if self.widened or self.frontier_an is None:
+        if self.widened or self.frontier_an is None or self.direction < 0:
             return view.mean, view.bound
         fa, fn = self.frontier_an
         slope = np.tan(self.frontier_bearing)
