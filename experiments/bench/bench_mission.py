@@ -12,10 +12,10 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
+import mujoco
 
-from auvsim.config import load_config  # noqa: E402
-from auvsim.sim import Mission  # noqa: E402
+from auvsim.config import load_config
+from auvsim.sim import Mission
 
 
 def bare_step_rtf(model: mujoco.MjModel, seconds: float = 5.0) -> float:
