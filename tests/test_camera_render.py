@@ -74,3 +74,18 @@ def test_estimated_pose_equals_true_pose_for_perfect_navigation(scene):
     assert est.altitude_m == pytest.approx(1.5)
     # Image up is body forward: the camera's y axis points along the heading.
     assert est.R_world_cam[:, 1] == pytest.approx([math.cos(0.7), math.sin(0.7), 0.0], abs=1e-9)
+
+
+def test_no_gl_backend_gives_a_clear_error_naming_what_to_install(monkeypatch):
+    import sys
+
+    from auvsim.camera.render import RenderBackendError, _gl_context
+
+    # Make both backends unavailable, as on a machine without EGL or OSMesa libraries.
+    monkeypatch.setitem(sys.modules, "mujoco.egl", None)
+    monkeypatch.setitem(sys.modules, "mujoco.osmesa", None)
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    with pytest.raises(RenderBackendError) as exc:
+        _gl_context(64, 48)
+    msg = str(exc.value)
+    assert "\n" not in msg and "libegl1" in msg and "libosmesa6" in msg and "MUJOCO_GL" in msg

@@ -80,3 +80,17 @@ def test_auto_water_type_by_depth():
     assert {"I", "II", "1C", "5C", "9C"} <= set(JERLOV)
     with pytest.raises(KeyError):
         water_type(WaterConfig(jerlov="XX"))
+
+
+def test_marine_snow_adds_seeded_bright_particles():
+    rgb = np.full((120, 160, 3), 30, np.uint8)
+    depth = np.full((120, 160), 1.5, np.float32)
+    quiet = dict(shot_noise_e_per_dn=0, read_noise_dn=0, blur_sigma_px=0.0)
+    clean = formation("II", **quiet).apply(rgb, depth)
+    snow_a = formation("II", marine_snow=True, marine_snow_per_frame=40, **quiet).apply(rgb, depth)
+    snow_b = formation("II", marine_snow=True, marine_snow_per_frame=40, **quiet).apply(rgb, depth)
+    assert np.array_equal(snow_a, snow_b)
+    brighter = (snow_a.astype(int) - clean.astype(int)).max(axis=-1) > 5
+    assert brighter.sum() > 20  # particles light up pixels...
+    assert brighter.mean() < 0.2  # ...but do not veil the frame
+    assert np.all(snow_a.astype(int) >= clean.astype(int))
