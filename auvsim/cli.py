@@ -79,26 +79,22 @@ def _routes(args: argparse.Namespace, cfg: Config) -> int:
     return 0
 
 
-def _load_plugins() -> None:
-    """Import modules that register further subcommands (skipped where not built yet)."""
+def _load_commands() -> None:
+    """Import the modules that register the other subcommands (each keeps its heavy imports lazy)."""
     import importlib
 
     for mod in (
+        "auvsim.sim_cli",
         "auvsim.scene.cli",
         "auvsim.perception.cli",
-        "auvsim.sim_cli",
         "auvsim.experiments.cli",
         "auvsim.dataset",
     ):
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name is None or not (mod == exc.name or mod.startswith(exc.name + ".")):
-                raise
+        importlib.import_module(mod)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    _load_plugins()
+    _load_commands()
     parser = _Parser(prog="auvsim", description="AUV subsea cable search and inspection simulator")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, (help_text, add_args, _) in COMMANDS.items():

@@ -42,8 +42,8 @@ TRAJECTORY_COLUMNS = (
 )
 
 
-def _rates(cfg: Config) -> int:
-    """Physics steps per camera frame; the camera rate must be a whole multiple of the physics step."""
+def _check_camera_rate(cfg: Config) -> int:
+    """Physics steps per camera frame; the camera period must be a whole multiple of the physics step."""
     steps = 1.0 / (cfg.camera.rate_hz * cfg.run.physics_dt_s)
     if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
         raise ConfigError(
@@ -73,7 +73,7 @@ class Mission:
         from auvsim.vehicle import VehicleParams, VehicleSim
 
         self.cfg = cfg
-        self.steps_per_frame = _rates(cfg)
+        self.steps_per_frame = _check_camera_rate(cfg)
         self.route: Route = route_from_config(cfg.route)
         self.prior: PriorMap = make_prior(self.route, cfg.displacement, seed=cfg.run.seed)
         self.scene = build_scene(self.route, cfg)
@@ -258,6 +258,7 @@ class Mission:
             "wall_time_s": float(wall_s),
             "real_time_factor": float(mission_time / wall_s) if wall_s > 0 else None,
             "end_status": end_status,
+            "physics_warnings": int(sum(w.number for w in self.scene.data.warning)),
             "observed_length_m": float(np.sum(np.diff(observed, axis=1))) if len(observed) else 0.0,
             "route": self.route.name,
             "displacement": self.cfg.displacement.level,

@@ -79,3 +79,29 @@ def test_same_seed_same_mission(short_route, mission):
         first.pop(key)
         again.pop(key)
     assert again == first
+
+
+def test_cli_run_json_with_video(short_route, tmp_path, capsys):
+    from auvsim.cli import main
+
+    out = tmp_path / "cli_run"
+    sets = [
+        f"route.file={json.dumps(str(short_route))}",
+        "route.burial_intervals_m=[[16.0, 22.0]]",
+        "route.depth_m=15",
+        "route.initial_uncertainty_m=1.5",
+        "run.time_limit_s=40",
+        "camera.width_px=160",
+        "camera.height_px=120",
+    ]
+    argv = ["run", "--out", str(out), "--video", "--json"]
+    for s in sets:
+        argv += ["--set", s]
+    assert main(argv) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["end_status"] == "time_limit" and printed["mission_time_s"] == pytest.approx(40.0)
+    assert (out / "camera.mp4").stat().st_size > 1000
+    import imageio.v2 as imageio
+
+    frames = imageio.mimread(str(out / "camera.mp4"))
+    assert len(frames) == 40 and frames[0].shape[:2] == (120, 160)
