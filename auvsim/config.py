@@ -142,7 +142,9 @@ class WaterConfig:
     backscatter_gain: float = knob(1.0, lo=0.0, hi=100.0, doc="scale of the veiling light B_inf")
     backscatter_beta_ratio: float = knob(1.0, lo=0.01, hi=100.0, doc="beta_B / beta_D")
     exposure: float = knob(0.85, lo=0.01, hi=100.0, doc="green level of a white seafloor at the exposure altitude")
-    exposure_altitude_m: float = knob(0.0, lo=0.0, hi=100.0, doc="altitude the fixed exposure is set for; 0 = vehicle.altitude_m")
+    exposure_altitude_m: float = knob(
+        0.0, lo=0.0, hi=100.0, doc="altitude the fixed exposure is set for; 0 = vehicle.altitude_m"
+    )
     vignetting: bool = knob(True, doc="cos^4 lens falloff")
     blur_sigma_px: float = knob(0.7, lo=0.0, hi=20.0, doc="optical blur (Gaussian sigma)")
     shot_noise_e_per_dn: float = knob(40.0, lo=0.0, hi=1e6, doc="electrons per digital number (0: no shot noise)")
@@ -160,17 +162,28 @@ class DetectorConfig:
     temporal_gating: bool = knob(False)
     observation_spacing_m: float = knob(0.25, lo=0.01, hi=10.0, doc="spacing of the seabed points of one detection")
     oracle_exposure_threshold: float = knob(
-        0.1, lo=0.0, hi=1.0, doc="oracle: a partly buried section counts as visible from this scene exposure (the render shows slivers down to ~0.1)"
+        0.1,
+        lo=0.0,
+        hi=1.0,
+        doc="oracle: a partly buried section counts as visible from this scene exposure (the render shows slivers down to ~0.1)",
     )
-    oracle_min_visible_m: float = knob(0.0, lo=0.0, hi=10.0, doc="oracle: least exposed cable length in the footprint (0: any)")
+    oracle_min_visible_m: float = knob(
+        0.0, lo=0.0, hi=10.0, doc="oracle: least exposed cable length in the footprint (0: any)"
+    )
     image_scale: float = knob(0.5, lo=0.1, hi=1.0, doc="opencv: the image is resampled by this before processing")
     clahe_clip: float = knob(2.0, lo=0.1, hi=40.0, doc="opencv: CLAHE clip limit")
     canny_min_high: float = knob(20.0, lo=0.0, hi=1000.0, doc="opencv: floor on the Otsu-derived Canny high threshold")
     hough_votes: int = knob(25, lo=1, hi=10000, doc="opencv: accumulator votes of a Hough segment")
-    min_line_frac: float = knob(0.2, lo=0.01, hi=1.0, doc="opencv: shortest Hough segment, fraction of the image height")
+    min_line_frac: float = knob(
+        0.2, lo=0.01, hi=1.0, doc="opencv: shortest Hough segment, fraction of the image height"
+    )
     max_pair_angle_deg: float = knob(5.0, lo=0.1, hi=45.0, doc="opencv: the two edges of the cable are this parallel")
-    width_tolerance: float = knob(0.6, lo=0.05, hi=5.0, doc="opencv: accepted edge separation, +/- fraction of the expected width")
-    min_contrast: float = knob(25.0, lo=0.0, hi=255.0, doc="opencv: the cable band is at least this much darker (grey levels)")
+    width_tolerance: float = knob(
+        0.6, lo=0.05, hi=5.0, doc="opencv: accepted edge separation, +/- fraction of the expected width"
+    )
+    min_contrast: float = knob(
+        25.0, lo=0.0, hi=255.0, doc="opencv: the cable band is at least this much darker (grey levels)"
+    )
     gate_angle_deg: float = knob(25.0, lo=0.1, hi=90.0, doc="temporal gating: largest heading change between frames")
     gate_lateral_m: float = knob(0.5, lo=0.01, hi=100.0, doc="temporal gating: largest lateral jump between frames")
     gate_frames: int = knob(3, lo=1, hi=1000, doc="temporal gating: frames after which an old track no longer gates")
@@ -224,18 +237,39 @@ class PlannerConfig:
     leg_reach_factor: float = knob(
         3.0, lo=1.0, hi=100.0, doc="a leg must meet the opposite boundary within this many cap-angle band crossings"
     )
-    angle_step_deg: float = knob(5.0, lo=0.1, hi=45.0, doc="steepening step when a leg cannot reach the opposite boundary")
-    reverse_search: bool = knob(True, doc="search back towards the start if the far end is reached before any detection")
+    angle_step_deg: float = knob(
+        5.0, lo=0.1, hi=45.0, doc="steepening step when a leg cannot reach the opposite boundary"
+    )
+    reverse_search: bool = knob(
+        True, doc="search back towards the start if the far end is reached before any detection"
+    )
     outside_margin_m: float = knob(1.0, lo=0.0, hi=100.0, doc="how far past the bound counts as outside it")
     track_lookahead_m: float = knob(4.0, lo=0.5, hi=50.0, doc="tracking target distance ahead along the detected line")
     track_hold_frames: int = knob(2, lo=0, hi=100, doc="frames without detection before tracking hands over to search")
     end_margin_m: float = knob(2.0, lo=0.0, hi=100.0, doc="mission ends this far past the prior's far end (along)")
     return_pass: bool = knob(False, doc="after the far end, return along the posterior to observe missed sections")
     # improved planner only
-    weave_sigma_factor: float = knob(2.0, lo=0.1, hi=3.0, doc="improved: weave half-width in relative sigmas (the bound is 3)")
-    widen_after_m: float = knob(25.0, lo=1.0, hi=1000.0, doc="improved: along distance without detection before widening to the full bound")
-    backtrack_min_gap_m: float = knob(1.5, lo=0.0, hi=100.0, doc="improved: re-find this far past the frontier triggers a backtrack")
-    extrapolate_m: float = knob(15.0, lo=0.0, hi=500.0, doc="improved: along distance over which the local slope is extrapolated")
+    weave_sigma_factor: float = knob(
+        3.0, lo=0.1, hi=3.0, doc="improved: weave half-width in vehicle-relative sigmas (3 = the envelope bound)"
+    )
+    widen_after_m: float = knob(
+        25.0,
+        lo=1.0,
+        hi=1000.0,
+        doc="improved: along distance without detection before widening to the full (absolute 3-sigma) bound",
+    )
+    backtrack_min_gap_m: float = knob(
+        1.5, lo=0.0, hi=100.0, doc="improved: re-find this far past the frontier triggers a backtrack"
+    )
+    extrapolate_m: float = knob(
+        8.0,
+        lo=0.0,
+        hi=500.0,
+        doc="improved: along distance over which the frontier slope fades into the posterior mean",
+    )
+    bearing_chord_m: float = knob(
+        15.0, lo=0.1, hi=500.0, doc="improved: shortest chord of the mean that sets a leg's bearing"
+    )
 
 
 @dataclass

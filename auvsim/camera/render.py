@@ -323,13 +323,19 @@ class CameraRenderer:
             mujoco.mjr_readPixels(self._rgb, None, self._rect, self._mjr)
         finally:
             np.copyto(self._scene.flags, flags)
-        img = self._rgb[::-1].astype(np.uint32)
-        seg = img[:, :, 0] + (img[:, :, 1] << 8) + (img[:, :, 2] << 16)
-        lut = np.full((self._scene.ngeom + 1, 2), -1, np.int32)
-        for g in self._scene.geoms[: self._scene.ngeom]:
+        ngeom = self._scene.ngeom
+        if ngeom < 255:
+            # Ids are segid + 1 in 24-bit colour; below 255 geoms only the red byte can be non-zero,
+            # so skip the uint32 widening of all three channels (~7 ms a 640x480 frame here).
+            seg = self._rgb[::-1, :, 0]
+        else:
+            img = self._rgb[::-1].astype(np.uint32)
+            seg = np.minimum(img[:, :, 0] + (img[:, :, 1] << 8) + (img[:, :, 2] << 16), ngeom)
+        lut = np.full((max(ngeom + 1, 256), 2), -1, np.int32)
+        for g in self._scene.geoms[:ngeom]:
             if g.segid != -1:
                 lut[g.segid + 1] = (g.objid, g.objtype)
-        return lut[np.minimum(seg, self._scene.ngeom)]
+        return lut[seg]
 
     def render(self, data: mujoco.MjData, t_s: float, true_pose: CameraPose | None = None) -> CameraFrame:
         """Render one frame with image formation; `true_pose` travels along for labels and metrics."""

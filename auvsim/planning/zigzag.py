@@ -55,12 +55,23 @@ class PosteriorView:
         self.a = post.along_m
         self.n = post.normal_mean_m
         self.b = post.bound_3sigma_m
+        # The full bound: the larger of the vehicle-relative and the absolute 3-sigma.
+        self.b_full = np.maximum(self.b, 3.0 * post.normal_sigma_m)
+
+    def full_bound(self, a: np.ndarray | float) -> np.ndarray | float:
+        return np.interp(a, self.a, self.b_full)
 
     def mean(self, a: np.ndarray | float) -> np.ndarray | float:
         return np.interp(a, self.a, self.n)
 
     def bound(self, a: np.ndarray | float) -> np.ndarray | float:
         return np.interp(a, self.a, self.b)
+
+    def chord_bearing(self, a: float, length_m: float) -> float:
+        """Bearing of the mean's chord from `a` to `a + length_m` (negative length: behind)."""
+        b = a + length_m
+        lo, hi = (a, b) if b > a else (b, a)
+        return float(np.arctan2(self.mean(hi) - self.mean(lo), hi - lo))
 
     def bearing(self, a: float) -> float:
         """Cable bearing in the cable frame between the stations either side of `a` (eq. 2)."""
@@ -144,6 +155,10 @@ class PaperPlanner:
     def _centre_and_width(self, view: PosteriorView, nav_an: np.ndarray):
         return view.mean, view.bound
 
+    def _search_bearing(self, view: PosteriorView, a_v: float) -> float:
+        """Eq. (2): the bearing between the stations either side of the vehicle."""
+        return view.bearing(a_v)
+
     def _track_target(self, det: Detection, view: PosteriorView, nav_an: np.ndarray, direction: float) -> PlanCommand:
         point, bearing = detected_line_cable(det, self.frame, view.bearing(nav_an[0]))
         if direction < 0:
@@ -176,7 +191,7 @@ class PaperPlanner:
             if not (crossed or passed or np.linalg.norm(nav_an - end) < self.cfg.leg_end_tolerance_m):
                 return self._cmd(start, end, SEARCH, sign=leg_sign)
         self.sign = -1.0 if n_v > c else 1.0
-        bearing = view.bearing(a_v)
+        bearing = self._search_bearing(view, a_v)
         if direction < 0:
             bearing = float(np.arctan2(-np.sin(bearing), -np.cos(bearing)))
         # Moving in -along mirrors the geometry: the same sign must still head to the other side.
@@ -264,9 +279,15 @@ class PaperPlanner:
 
 
 class ImprovedPlanner(PaperPlanner):
-    """Our planner: the paper's, plus slope extrapolation through gaps, a narrow envelope-following
-    weave, backtracking over cable re-found past the observed frontier, and widening back to the
-    full bound when the envelope's prediction fails.
+    """Our planner: the paper's, plus
+    - through a gap, a weave centred on the frontier's slope faded into the posterior mean over
+      `extrapolate_m`, `weave_sigma_factor` vehicle-relative sigmas wide (the catenary envelope plus
+      the drift since the observation); no weave at all where the footprint already spans the band;
+    - legs aimed by the posterior mean's chord over the leg, not its tangent at one meander;
+    - after re-finding the cable more than `backtrack_min_gap_m` past the observed frontier, a turn
+      back to track it backwards until it is buried, then forward again;
+    - after `widen_after_m` without a detection, the full bound (absolute 3-sigma, up to the
+      prior's) so that a cable that left the envelope is still found.
     """
 
     def __init__(self, cfg: PlannerConfig, frame: CableFrame, along_end_m: float, along_start_m: float) -> None:
@@ -279,17 +300,23 @@ class ImprovedPlanner(PaperPlanner):
         self.footprint_half_width_m = 0.8
 
     def _centre_and_width(self, view: PosteriorView, nav_an: np.ndarray):
-        if self.widened or self.frontier_an is None or self.direction < 0:
+        if self.widened:
+            return view.mean, view.full_bound
+        if self.frontier_an is None or self.direction < 0:
             return view.mean, view.bound
         fa, fn = self.frontier_an
         slope = np.tan(self.frontier_bearing)
         span = self.cfg.extrapolate_m
 
         def centre(a):
+            # The frontier's slope, faded into the posterior mean over `extrapolate_m`: the slope
+            # carries through short gaps, the mean (prior shape + observations) beyond them.
             a = np.asarray(a, float)
-            ext = fn + slope * np.clip(a - fa, 0.0, span)
+            d = np.clip(a - fa, 0.0, None)
             m, b = view.mean(a), view.bound(a)
-            return np.clip(ext, m - b, m + b)
+            ext = np.clip(fn + slope * d, m - b, m + b)
+            w = np.clip(1.0 - d / span, 0.0, 1.0) if span > 0 else 0.0
+            return m + w * (ext - m)
 
         def width(a):
             rel = view.bound(a) / 3.0 * self.cfg.weave_sigma_factor
@@ -297,7 +324,16 @@ class ImprovedPlanner(PaperPlanner):
 
         return centre, width
 
-    def _search(self, view: PosteriorView, nav_an: np.ndarray, direction: float = 1.0) -> PlanCommand:
+    def _search_bearing(self, view: PosteriorView, a_v: float) -> float:
+        # A leg runs tens of metres where the band is wide: aim by the mean's chord over the leg,
+        # not the local tangent at one meander (which can turn a 70 deg leg into a 30 deg one).
+        b = float(view.bound(a_v))
+        chord = max(self.cfg.bearing_chord_m, 2.0 * b / np.tan(np.radians(self.cfg.max_search_angle_deg)))
+        return view.chord_bearing(a_v, self.direction * chord)
+
+    def _search(self, view: PosteriorView, nav_an: np.ndarray) -> PlanCommand:
+        if self.direction < 0:
+            return super()._search(view, nav_an)  # searching back: the plain posterior bound
         if (
             not self.widened
             and self.frontier_an is not None
