@@ -425,18 +425,22 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return parts[0], parts[1], value
 
 
+def read_toml(path: str | Path, flag: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
+    """Read a TOML file, or raise `error` with one line naming the flag, the file and the problem."""
+    p = Path(path)
+    if not p.is_file():
+        raise error(f"{flag} {str(p)!r}: file not found")
+    try:
+        return tomllib.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{flag} {str(p)!r}: not valid TOML ({exc})") from None
+
+
 def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
     """Defaults, then a TOML file, then `section.key=value` overrides; validated."""
     cfg = Config()
     if path:
-        p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"--config {str(p)!r}: file not found")
-        try:
-            data = tomllib.loads(p.read_text())
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"--config {str(p)!r}: not valid TOML ({exc})") from None
-        apply_dict(cfg, data, source=str(p))
+        apply_dict(cfg, read_toml(path, "--config", ConfigError), source=str(path))
     for text in overrides or []:
         sec, key, value = parse_override(text)
         apply_dict(cfg, {sec: {key: value}}, source="--set")

@@ -10,9 +10,9 @@ from auvsim.dataset.trajectories import (
     TrajectoryParams,
     body_position_enu_m,
     distance_to_route_m,
-    rpy_matrix,
     sample_frame_poses,
 )
+from auvsim.rotations import rpy_to_matrix
 from auvsim.routes import reference_route
 
 
@@ -60,7 +60,7 @@ def test_body_position_puts_camera_at_the_altitude():
     cam_in_body = np.array([0.35, 0.0, -0.095])
     for p in poses:
         body = body_position_enu_m(p, cam_in_body, lambda x, y: 0.1 * x)
-        cam = body + rpy_matrix(p.rpy_rad) @ cam_in_body
+        cam = body + rpy_to_matrix(p.rpy_rad) @ cam_in_body
         assert np.allclose(cam[:2], p.camera_xy_enu_m)
         assert cam[2] == pytest.approx(0.1 * cam[0] + p.altitude_m)
 

@@ -13,6 +13,7 @@ from auvsim.camera.intrinsics import Intrinsics
 from auvsim.camera.water import ImageFormation, Lamp
 from auvsim.config import CameraConfig, WaterConfig
 from auvsim.errors import UserError
+from auvsim.rotations import rpy_to_matrix
 from auvsim.types import NavEstimate
 
 
@@ -39,19 +40,6 @@ class CameraFrame:
     segmentation: np.ndarray | None  # (H, W, 2) int32 (object id, object type), -1 background
     true_pose: CameraPose | None  # for labels and metrics only; detectors other than the oracle must not read it
     rgb_clean: np.ndarray | None = None  # the render before image formation (datasets, debugging)
-
-
-def rpy_to_matrix(rpy_rad: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (ZYX, yaw CCW from east) -> R_world_body."""
-    r, p, y = (float(a) for a in rpy_rad)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:

@@ -20,8 +20,9 @@ from auvsim.dataset.randomize import (
     draw_frame,
     water_summary,
 )
-from auvsim.dataset.trajectories import FramePose, TrajectoryParams, body_position_enu_m, rpy_matrix, rpy_to_quat
+from auvsim.dataset.trajectories import FramePose, TrajectoryParams, body_position_enu_m
 from auvsim.dataset.writer import depth_to_png16, encode_npy, encode_png, encode_rle, mask_bbox
+from auvsim.rotations import rpy_to_matrix, rpy_to_quat
 from auvsim.routes import Route, reference_route
 
 DATASET_VERSION = "cable-dataset-v1"
@@ -262,7 +263,7 @@ def render_frame(
     # Estimated pose: the truth with this frame's navigation error (what a vehicle would log).
     est_rpy = np.array(pose.rpy_rad, float) + np.array([0.0, 0.0, fr.nav_heading_error_rad])
     est_body = body_pos + np.array([*fr.nav_error_enu_m, 0.0])
-    est_cam = est_body + rpy_matrix(est_rpy) @ ctx.camera_in_body_m
+    est_cam = est_body + rpy_to_matrix(est_rpy) @ ctx.camera_in_body_m
     intr = ctx.intr
     cam_view = cable_in_image(ctx, true_pose.position_enu_m, true_pose.R_world_cam)
     area = int(mask.sum())

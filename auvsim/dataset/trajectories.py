@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auvsim.rotations import rpy_to_matrix
 from auvsim.routes import Route
 
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -182,35 +183,8 @@ def sample_frame_poses(
     return out[:n_frames]
 
 
-def rpy_to_quat(rpy_rad: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (ZYX) -> unit quaternion (w, x, y, z), MuJoCo's order."""
-    r, p, y = (0.5 * float(a) for a in rpy_rad)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
-
-
-def rpy_matrix(rpy_rad: np.ndarray) -> np.ndarray:
-    """R_world_body of roll, pitch, yaw (ZYX)."""
-    r, p, y = (float(a) for a in rpy_rad)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
 def body_position_enu_m(pose: FramePose, camera_in_body_m: np.ndarray, height_fn: HeightFn) -> np.ndarray:
     """Vehicle origin (ENU m) that puts the camera at the pose's (x, y) and altitude above the seabed."""
     x, y = (float(v) for v in pose.camera_xy_enu_m)
     cam = np.array([x, y, float(height_fn(np.array([x]), np.array([y]))[0]) + pose.altitude_m])
-    return cam - rpy_matrix(pose.rpy_rad) @ np.asarray(camera_in_body_m, float)
+    return cam - rpy_to_matrix(pose.rpy_rad) @ np.asarray(camera_in_body_m, float)

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from auvsim.config import Config, apply_dict, config_hash, validate
+from auvsim.config import Config, apply_dict, config_hash, read_toml, validate
 from auvsim.errors import ConfigError, UserError
 
 PATHS: tuple[int, ...] = (1, 2, 3, 4, 5)
@@ -262,12 +261,7 @@ class GridFile:
 def load_grid_file(path: str | Path, base: Config) -> GridFile:
     """Parse a sweep grid file (see experiments/README.md) into run specs on top of `base`."""
     p = Path(path)
-    if not p.is_file():
-        raise GridError(f"--grid {str(p)!r}: file not found")
-    try:
-        data = tomllib.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise GridError(f"--grid {str(p)!r}: not valid TOML ({exc})") from None
+    data = read_toml(p, "--grid", GridError)
     src = f"--grid {p.name}"
     unknown = [k for k in data if k not in GRID_KEYS]
     if unknown:
