@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from auvsim.config import Config, to_toml
 from auvsim.errors import ConfigError
@@ -88,6 +89,7 @@ class Mission:
             rng_nav,
             prefix="auv/",
             terrain_height_m=self.scene.terrain_height_m,
+            seabed_depth_m=self.route.depth_m,
         )
         self.intrinsics = Intrinsics.from_config(cfg.camera)
         self.detector = make_detector(cfg, self.route, self.intrinsics, scene=self.scene)
@@ -105,8 +107,6 @@ class Mission:
         self._cable_xy = self.route.points_enu_m[:, :2]
         self._exposed = self.route.exposed_intervals_m
         self._spacing_m = float(np.median(np.diff(self._arc_m)))
-        from scipy.spatial import cKDTree
-
         self._cable_tree = cKDTree(self._cable_xy)
         self._start()
 
