@@ -151,8 +151,14 @@ class Mission:
         if self.render:
             from auvsim.camera import CameraRenderer
 
+            # No segmentation pass: the detector must not see labels, and scoring uses the true footprint.
             renderer_ctx = CameraRenderer(
-                self.scene.model, cfg.camera, self.scene.camera_name, water=self.scene_water(), seed=cfg.run.seed
+                self.scene.model,
+                cfg.camera,
+                self.scene.camera_name,
+                water=self.scene_water(),
+                seed=cfg.run.seed,
+                segmentation=False,
             )
             self.renderer = renderer_ctx.__enter__()
         end_status = "time_limit"
