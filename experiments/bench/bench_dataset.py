@@ -14,7 +14,8 @@ import mujoco
 from auvsim.config import load_config
 from auvsim.dataset.generate import build_context, route_poses
 from auvsim.dataset.shards import DatasetSettings, generate_dataset
-from auvsim.dataset.trajectories import body_position_enu_m, rpy_to_quat
+from auvsim.dataset.trajectories import body_position_enu_m
+from auvsim.rotations import rpy_to_quat
 
 
 def bare_render_fps(cfg_dict: dict, route: int, frames: int, seed: int) -> float:
