@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import time
 from pathlib import Path
 
@@ -43,6 +44,10 @@ def bare(sim: VehicleSim) -> float:
 
 
 def main() -> None:
+    global SEGMENT_S
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seconds", type=float, default=SEGMENT_S, help="simulated seconds per segment")
+    SEGMENT_S = ap.parse_args().seconds
     rows = []
     for run in (
         RunConfig(),
