@@ -53,6 +53,9 @@ def _plane_scene(cfg) -> tuple[mujoco.MjModel, mujoco.MjData]:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=__doc__).parse_args()
     cfg = load_config()
     cache = Path(tempfile.mkdtemp(prefix="bench_cable_meshes_"))
     try:
