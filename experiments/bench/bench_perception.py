@@ -42,6 +42,9 @@ def _fps(fn, poses, scene) -> float:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=__doc__).parse_args()
     cfg = load_config(None, ["route.path=1"])
     scene = build_scene(route_from_config(cfg.route), cfg)
     rng = np.random.default_rng(0)
