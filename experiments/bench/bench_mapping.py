@@ -86,4 +86,10 @@ def main(seed: int = 0, batch_every: int = 100) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--batch-every", type=int, default=100, help="updates between batch re-solves")
+    a = ap.parse_args()
+    main(a.seed, a.batch_every)
