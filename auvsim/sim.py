@@ -35,6 +35,7 @@ class MissionLog:
     first_posterior: Posterior | None = None
     n_detections: int = 0
     n_true_detections: int = 0
+    n_frames_cable_in_view: int = 0
 
 
 TRAJECTORY_COLUMNS = (
@@ -178,6 +179,7 @@ class Mission:
                     cam_frame = CameraFrame(truth.t_s, None, None, None, true_pose)
                 returning = mode == "return_pass"
                 seen = self._score(true_pose, returning)
+                self.log.n_frames_cable_in_view += int(len(seen) > 0)
                 det: Detection | None = self.detector.detect(cam_frame, est_pose, nav)
                 if det is not None:
                     self.log.n_detections += 1
@@ -260,6 +262,16 @@ class Mission:
             "distance_m": distance,
             "n_observations": self.log.n_detections,
             "n_true_detections": self.log.n_true_detections,
+            "n_frames_cable_in_view": self.log.n_frames_cable_in_view,
+            # In-the-loop detection quality: how often exposed cable in the footprint was detected.
+            "detection_recall": (
+                self.log.n_true_detections / self.log.n_frames_cable_in_view
+                if self.log.n_frames_cable_in_view
+                else None
+            ),
+            "detection_precision": (
+                self.log.n_true_detections / self.log.n_detections if self.log.n_detections else None
+            ),
             "mission_time_s": mission_time,
             "wall_time_s": float(wall_s),
             "real_time_factor": float(mission_time / wall_s) if wall_s > 0 else None,

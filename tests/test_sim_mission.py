@@ -53,6 +53,8 @@ def test_mission_finds_passes_burial_and_refinds(mission):
     after = detected[x > 4].any()
     assert before and after and not inside
     assert results["observation_efficiency"] > 0.6
+    # The oracle misses no frame with exposed cable in the footprint.
+    assert results["n_frames_cable_in_view"] > 50 and results["detection_recall"] == 1.0
 
 
 def test_run_folder_contents(mission):
