@@ -41,16 +41,24 @@ def main() -> None:
     res = mission.run()
     bare = bare_step_rtf(mission.scene.model)
     rtf = res["mission_time_s"] / res["wall_time_s"]
-    print(f"oracle path {args.path}: {res['mission_time_s']:.0f} s simulated in {res['wall_time_s']:.2f} s wall "
-          f"(build {build_s:.2f} s), efficiency {100 * res['observation_efficiency']:.1f} %, end {res['end_status']}")
-    print(f"  real-time factor {rtf:.0f}x (goal >= 500x); bare mj_step {bare:.0f}x; ratio mission/bare {rtf / bare:.3f}")
+    print(
+        f"oracle path {args.path}: {res['mission_time_s']:.0f} s simulated in {res['wall_time_s']:.2f} s wall "
+        f"(build {build_s:.2f} s), efficiency {100 * res['observation_efficiency']:.1f} %, end {res['end_status']}"
+    )
+    print(
+        f"  real-time factor {rtf:.0f}x (goal >= 500x); bare mj_step {bare:.0f}x; ratio mission/bare {rtf / bare:.3f}"
+    )
 
-    cfg_cv = load_config(None, [f"route.path={args.path}", "detector.kind=opencv", f"run.time_limit_s={args.opencv_seconds}"])
+    cfg_cv = load_config(
+        None, [f"route.path={args.path}", "detector.kind=opencv", f"run.time_limit_s={args.opencv_seconds}"]
+    )
     mission_cv = Mission(cfg_cv)
     res_cv = mission_cv.run()
     rtf_cv = res_cv["mission_time_s"] / res_cv["wall_time_s"]
-    print(f"opencv path {args.path} ({res_cv['mission_time_s']:.0f} s segment, rendered 640x480 at 1 Hz): "
-          f"real-time factor {rtf_cv:.1f}x (goal >= 20x); ratio to the oracle mission {rtf_cv / rtf:.3f}")
+    print(
+        f"opencv path {args.path} ({res_cv['mission_time_s']:.0f} s segment, rendered 640x480 at 1 Hz): "
+        f"real-time factor {rtf_cv:.1f}x (goal >= 20x); ratio to the oracle mission {rtf_cv / rtf:.3f}"
+    )
 
 
 if __name__ == "__main__":
