@@ -116,6 +116,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UserError as exc:
         print(f"auvsim: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an output path the user gave cannot be written (a file, no permission, disk full)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"auvsim: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("auvsim: interrupted", file=sys.stderr)
         return 130

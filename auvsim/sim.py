@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from auvsim.atomic import atomic_write_text
 from auvsim.config import Config, to_toml
 from auvsim.errors import ConfigError
 from auvsim.metrics import footprint_intervals, intersect_intervals, observation_efficiency, union_intervals
@@ -113,9 +113,8 @@ class Mission:
 
     def _start(self) -> None:
         frame = self.prior.frame
-        a0 = self.along_start_m
-        n0 = float(np.interp(a0, *frame.to_cable(self.prior.points_enu_m).T))
-        start_xy = frame.to_world(np.array([a0, n0]))
+        an = frame.to_cable(self.prior.points_enu_m)
+        start_xy = frame.to_world(an[int(np.argmin(an[:, 0]))])  # the prior point furthest back along
         z = (
             float(self.scene.terrain_height_m(np.array(start_xy[0]), np.array(start_xy[1])))
             + self.cfg.vehicle.altitude_m
@@ -169,9 +168,11 @@ class Mission:
                 self.vehicle.advance(frame_dt)
                 truth: TruthState = self.vehicle.truth()
                 nav: NavEstimate = self.vehicle.nav()
-                true_pose = camera_pose_from_data(
-                    self.scene.model, self.scene.data, self.scene.camera_name, truth.altitude_m
-                )
+                # The footprint (scoring, oracle) needs the camera's own height over the terrain below
+                # it, not the DVL's: the two sit 0.15 m apart along the hull.
+                cam_xyz = self.scene.data.camera(self.scene.camera_name).xpos
+                cam_alt = float(cam_xyz[2] - self.scene.terrain_height_m(np.array(cam_xyz[0]), np.array(cam_xyz[1])))
+                true_pose = camera_pose_from_data(self.scene.model, self.scene.data, self.scene.camera_name, cam_alt)
                 est_pose = camera_pose_from_nav(nav, self.scene.model, self.scene.camera_name)
                 if self.renderer is not None:
                     cam_frame = self.renderer.render(self.scene.data, truth.t_s, true_pose)
@@ -296,17 +297,19 @@ class Mission:
     def write(self, out_dir: Path, results: dict[str, Any]) -> None:
         """Write the run folder: config, results, trajectory, observations, posterior snapshots, figures."""
         out_dir.mkdir(parents=True, exist_ok=True)
-        _atomic_write(out_dir / "config.toml", to_toml(self.cfg))
+        atomic_write_text(out_dir / "config.toml", to_toml(self.cfg))
         traj_rows = [TRAJECTORY_COLUMNS] + [",".join(_csv_cell(v) for v in row) for row in self.log.trajectory]
-        _atomic_write(out_dir / "trajectory.csv", "\n".join(traj_rows) + "\n")
+        atomic_write_text(out_dir / "trajectory.csv", "\n".join(traj_rows) + "\n")
         obs_cols = ["t_s", "x_m", "y_m", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2", "confidence"]
         obs_rows = [",".join(obs_cols)] + [",".join(_csv_cell(o[c]) for c in obs_cols) for o in self.log.observations]
-        _atomic_write(out_dir / "observations.csv", "\n".join(obs_rows) + "\n")
-        _atomic_write(out_dir / "posterior_snapshots.jsonl", "".join(json.dumps(s) + "\n" for s in self.log.snapshots))
+        atomic_write_text(out_dir / "observations.csv", "\n".join(obs_rows) + "\n")
+        atomic_write_text(
+            out_dir / "posterior_snapshots.jsonl", "".join(json.dumps(s) + "\n" for s in self.log.snapshots)
+        )
         observed = getattr(self, "observed_intervals_m", np.zeros((0, 2)))
-        _atomic_write(out_dir / "observed_intervals.json", json.dumps(observed.tolist()))
+        atomic_write_text(out_dir / "observed_intervals.json", json.dumps(observed.tolist()))
         self.write_figures(out_dir)
-        _atomic_write(out_dir / "results.json", json.dumps(results, indent=2))
+        atomic_write_text(out_dir / "results.json", json.dumps(results, indent=2))
 
     def write_figures(self, out_dir: Path) -> None:
         """Figs. 7/8 style: track, observations, prior, posterior with 3-sigma band, truth with buried sections."""
@@ -359,12 +362,6 @@ def _csv_cell(v: Any) -> str:
     if isinstance(v, float | np.floating):
         return f"{float(v):.6g}"
     return str(v)
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _progress_bar(total: int, enabled: bool) -> Any:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from auvsim.cli import command, print_table
 from auvsim.config import Config, config_hash
+from auvsim.errors import UserError
 
 
 def _run_args(p: argparse.ArgumentParser) -> None:
@@ -35,6 +36,9 @@ def _run(args: argparse.Namespace, cfg: Config) -> int:
     if args.video:
         cfg.run.video = True
     out = Path(args.out) if args.out else run_folder(cfg)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {str(out)!r}: exists and is not a folder; give a folder for the run")
+    out.mkdir(parents=True, exist_ok=True)  # fail before the mission, not after it
     t0 = time.perf_counter()
     results = run_mission(cfg, out, progress=not args.no_progress and not args.json)
     if args.json:

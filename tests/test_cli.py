@@ -40,3 +40,24 @@ def test_user_errors_exit_2_one_line(argv):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("auvsim: error:")
     assert "Traceback" not in proc.stderr
+
+
+def test_run_out_that_is_a_file_is_a_one_line_error(tmp_path):
+    f = tmp_path / "not_a_folder"
+    f.write_text("x")
+    proc = subprocess.run(
+        [sys.executable, "-m", "auvsim", "run", "--out", str(f)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2 and "is not a folder" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_unwritable_plot_path_is_a_one_line_error(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    proc = subprocess.run(
+        [sys.executable, "-m", "auvsim", "routes", "--plot", str(f / "sub" / "r.png")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and proc.stderr.startswith("auvsim: error:") and "Traceback" not in proc.stderr

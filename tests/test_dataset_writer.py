@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
+from auvsim.atomic import atomic_write_bytes
 from auvsim.dataset.writer import (
-    atomic_write_bytes,
     coco_dataset,
     depth_to_png16,
     encode_png,

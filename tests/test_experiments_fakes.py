@@ -41,11 +41,6 @@ def fake_mission(cfg: Config, out_dir=None, *, progress: bool = False) -> dict:
     return out
 
 
-def global_rng_mission(cfg: Config, out_dir=None, *, progress: bool = False) -> dict:
-    """A mission that (wrongly) draws from the global generator."""
-    return {"observation_efficiency": float(np.random.random())}
-
-
 def calls(out_dir) -> int:
     p = os.path.join(out_dir, "calls.txt")
     return len(open(p).read().splitlines()) if os.path.exists(p) else 0
@@ -57,14 +52,3 @@ def test_fake_mission_depends_on_the_grid_axes(tmp_path):
     ra, rb = fake_mission(a, tmp_path), fake_mission(b)
     assert ra["observation_efficiency"] != rb["observation_efficiency"]
     assert calls(tmp_path) == 1
-
-
-def test_execute_run_seeds_the_global_generator_from_the_config(tmp_path):
-    from auvsim.experiments.executors import execute_run
-    from auvsim.experiments.grid import table3_grid
-
-    a, b = (s.to_dict() for s in table3_grid(Config(), trials=2, paths=[1], levels=["low"]))
-    first = execute_run(a, str(tmp_path), global_rng_mission)
-    np.random.random()  # whatever ran before in this process does not matter
-    assert execute_run(a, str(tmp_path), global_rng_mission)["results"] == first["results"]
-    assert execute_run(b, str(tmp_path), global_rng_mission)["results"] != first["results"]

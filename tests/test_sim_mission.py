@@ -75,7 +75,13 @@ def test_run_folder_contents(mission):
 
 
 def test_same_seed_same_mission(short_route, mission):
+    import random
+
+    np_state, py_state = np.random.get_state(), random.getstate()
     again = run_mission(_cfg(short_route), None)
+    # Every random stage draws from generators seeded by the config; the global ones stay untouched.
+    assert random.getstate() == py_state
+    assert all(np.array_equal(x, y) for x, y in zip(np.random.get_state(), np_state, strict=True))
     first = dict(mission[0])
     for key in ("wall_time_s", "real_time_factor"):
         first.pop(key)

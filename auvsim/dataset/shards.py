@@ -11,6 +11,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from auvsim.atomic import atomic_write_bytes
 from auvsim.config import config_hash
 from auvsim.dataset.generate import (
     DATASET_VERSION,
@@ -24,7 +25,7 @@ from auvsim.dataset.generate import (
 )
 from auvsim.dataset.randomize import RandomizationRanges
 from auvsim.dataset.trajectories import TrajectoryParams
-from auvsim.dataset.writer import atomic_write_bytes, coco_dataset, dataset_card, dataset_statistics, json_bytes, sha256
+from auvsim.dataset.writer import coco_dataset, dataset_card, dataset_statistics, json_bytes, sha256
 from auvsim.errors import UserError
 
 SPLITS = ("train", "val", "test")

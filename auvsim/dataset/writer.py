@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 from collections import Counter
 from collections.abc import Iterable
 from pathlib import Path
@@ -27,15 +26,6 @@ PNG_PHOTO_PARAMS = [
     cv2.IMWRITE_PNG_FILTER_SUB,
 ]
 COCO_CATEGORY = {"id": 1, "name": "cable", "supercategory": "infrastructure"}
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write `data` to `path` via a temporary file and rename, so a reader never sees half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
 
 
 def encode_png(img: np.ndarray, photo: bool = False) -> bytes:

@@ -6,7 +6,6 @@ import importlib
 import multiprocessing as mp
 import os
 import platform
-import random
 import socket
 import subprocess
 import sys
@@ -54,15 +53,6 @@ def resolve_run_fn(run_fn: str | Callable[..., dict]) -> Callable[..., dict]:
     return fn
 
 
-def _seed_globals(seed_hex: str) -> None:
-    """Seed the global generators from the config alone, so stray global draws repeat on any executor."""
-    import numpy as np
-
-    seed = int(seed_hex, 16) % (2**32)
-    random.seed(seed)
-    np.random.seed(seed)
-
-
 def _base_record(spec: dict[str, Any]) -> dict[str, Any]:
     return {
         "key": spec["key"],
@@ -94,10 +84,11 @@ def execute_run(spec: dict[str, Any], out_root: str, run_fn: str | Callable[...,
     try:
         cfg = config_from_dict(spec["config"])
         rec["config_hash"] = config_hash(cfg)
-        fn = resolve_run_fn(run_fn)  # before seeding: a first import may draw from the global generators
+        fn = resolve_run_fn(run_fn)
         run_dir = Path(out_root) / "runs" / spec["key"]
         run_dir.mkdir(parents=True, exist_ok=True)
-        _seed_globals(rec["config_hash"])
+        # No global seeding: every stage takes its generator from the config, so results do not depend
+        # on the executor; tests/test_sim_mission.py checks that a mission leaves the global state alone.
         results = fn(cfg, run_dir, progress=False)
         if not isinstance(results, dict):
             raise TypeError(f"run function returned {type(results).__name__}, expected a dict of results")

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Any
+
+from auvsim.atomic import atomic_write_text as _atomic_write_text
 
 TMP_PREFIX = ".tmp-"
 
@@ -43,19 +43,7 @@ def dumps(obj: Any) -> str:
 
 def atomic_write_text(path: Path, text: str) -> Path:
     """Write via a temporary file in the same folder and `os.replace`, so readers never see half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f"{TMP_PREFIX}{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return _atomic_write_text(path, text, prefix=TMP_PREFIX)
 
 
 def atomic_write_json(path: Path, obj: Any) -> Path:

@@ -69,12 +69,20 @@ class Controller:
         self.info: dict[str, float] = {}
 
     def set_target(self, target: GuidanceTarget) -> None:
-        # The integral state belongs to one line: the current's side relative to the line changes per leg.
-        self.e_int = 0.0
-        self.target = target
         sx, sy = float(target.start_xy_enu_m[0]), float(target.start_xy_enu_m[1])
         ex, ey = float(target.end_xy_enu_m[0]), float(target.end_xy_enu_m[1])
-        self._line = (sx, sy, ex, ey, math.atan2(ey - sy, ex - sx), math.hypot(ex - sx, ey - sy))
+        line = (sx, sy, ex, ey, math.atan2(ey - sy, ex - sx), math.hypot(ex - sx, ey - sy))
+        # The integral state belongs to one line (the current's side relative to the line changes per
+        # leg); the planner re-sends its line every frame, so only a new line clears it.
+        old = getattr(self, "_line", None)
+        if (
+            old is None
+            or abs(math.remainder(line[4] - old[4], 2 * math.pi)) > math.radians(5.0)
+            or abs(-(sx - old[0]) * math.sin(old[4]) + (sy - old[1]) * math.cos(old[4])) > 0.5
+        ):
+            self.e_int = 0.0
+        self.target = target
+        self._line = line
 
     def cross_track_m(self, x: float, y: float) -> float:
         """Signed distance to the target line, positive to its left."""
@@ -143,8 +151,11 @@ class Controller:
             self.alt_f += min(dt / g.altitude_filter_time_s, 1.0) * (z.altitude_m - self.alt_f)
             self.last_alt = self.alt_f
             w_d = max(-g.max_heave_mps, min(g.max_heave_mps, g.altitude_gain_per_s * (alt_d - self.alt_f)))
-        ew = w_d - z.w_ground_mps
-        self.w_int = max(-2.0, min(2.0, self.w_int + dt * ew))
+        if z.w_ground_mps == z.w_ground_mps:
+            ew = w_d - z.w_ground_mps
+            self.w_int = max(-2.0, min(2.0, self.w_int + dt * ew))
+        else:  # no bottom lock: no heave measurement, hold the integral and command open loop
+            ew = w_d
         heave_n = m[2] * (g.heave_bandwidth_radps * ew + g.heave_integral_per_s * self.w_int) + self.d_lin[2] * w_d
         wn = g.pitch_natural_radps
         pitch_nm = -m[4] * (wn * wn * z.pitch_rad + 2.0 * g.pitch_damping_ratio * wn * z.q_radps)

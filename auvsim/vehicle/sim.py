@@ -280,18 +280,20 @@ class VehicleSim:
         k = 1.0 / (1.0 + ekf.x[3])
         if vel is not None:
             vel_b = (vel[0] * k, vel[1] * k, vel[2] * k)
+            vel_ctrl = vel_b
         else:
-            prev = self._meas.get("vel_body", (0.0, 0.0, 0.0))
-            vel_b = prev
+            # No bottom lock: nav() keeps the last velocity, the controller gets NaN (no ground velocity).
+            vel_b = self._meas.get("vel_body", (0.0, 0.0, 0.0))
+            vel_ctrl = (math.nan, math.nan, math.nan)
         self._meas = {"rpy": rpy_m, "depth_m": depth, "altitude_m": alt, "vel_body": vel_b, "rates": rates}
         self._ctrl_in = ControlInput(
             x_m=float(ekf.x[0]),
             y_m=float(ekf.x[1]),
             heading_rad=ekf.heading(rpy_m[2]),
             pitch_rad=rpy_m[1],
-            u_ground_mps=vel_b[0],
-            v_ground_mps=vel_b[1],
-            w_ground_mps=vel_b[2],
+            u_ground_mps=vel_ctrl[0],
+            v_ground_mps=vel_ctrl[1],
+            w_ground_mps=vel_ctrl[2],
             u_water_mps=water_u[0],
             v_water_mps=water_u[1],
             q_radps=rates[1],

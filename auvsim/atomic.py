@@ -1,0 +1,35 @@
+"""Atomic file writes: a temporary file in the same folder, fsync, then `os.replace`."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, *, prefix: str | None = None, suffix: str = ".tmp") -> Path:
+    """Write `data` so that readers see the old file or the whole new one, never half of it.
+
+    The temporary file is `<prefix><name>.<random><suffix>` beside `path` (default prefix `.`), removed
+    if the write fails, so an interrupted run leaves at most a hidden temp file that cleanup can match.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f"{'.' if prefix is None else prefix}{path.name}.", suffix=suffix, dir=path.parent
+    )
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str, *, prefix: str | None = None) -> Path:
+    """`atomic_write_bytes` for UTF-8 text."""
+    return atomic_write_bytes(path, text.encode(), prefix=prefix)
