@@ -26,7 +26,6 @@ class MissionLog:
 
     trajectory: list[tuple] = field(default_factory=list)
     observations: list[dict] = field(default_factory=list)
-    cable_observations: list = field(default_factory=list)
     snapshots: list[dict] = field(default_factory=list)
     observed_m: list[np.ndarray] = field(default_factory=list)
     observed_return_m: list[np.ndarray] = field(default_factory=list)
@@ -228,7 +227,6 @@ class Mission:
 
     def _record_observation(self, det: Detection) -> None:
         obs = det.observation
-        self.log.cable_observations.append(obs)
         for p, c in zip(obs.points_enu_m, obs.covariances_m2, strict=True):
             self.log.observations.append(
                 {
@@ -316,7 +314,7 @@ class Mission:
         from auvsim.mapping import plot_posterior
 
         track = np.array([row[6:8] for row in self.log.trajectory]) if self.log.trajectory else None
-        obs = self.log.cable_observations
+        obs = self.mapper.observations
         buried = self.route.is_buried(self.route.arc_m)
         truth_xy = self.route.points_enu_m[:, :2]
         name = self.route.name

@@ -154,7 +154,9 @@ def evaluate_detector(
         for water in waters:
             rng = np.random.default_rng([seed, route.path_id or 0, list(JERLOV).index(water)])
             wcfg = dataclasses.replace(cfg.water, jerlov=water)
-            detector = make_detector(cfg, route, intr, scene=scene)
+            # Frames are independent random poses: temporal gating would judge each by an unrelated one.
+            frame_cfg = dataclasses.replace(cfg, detector=dataclasses.replace(cfg.detector, temporal_gating=False))
+            detector = make_detector(frame_cfg, route, intr, scene=scene)
             with CameraRenderer(
                 scene.model, cfg.camera, scene.camera_name, water=wcfg, segmentation=True, seed=seed
             ) as cam:

@@ -9,6 +9,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from auvsim.atomic import atomic_write_bytes, atomic_write_text
 from auvsim.config import Config, SceneConfig
 from auvsim.errors import ConfigError, UserError
 from auvsim.routes import Route, make_prior
@@ -104,7 +105,7 @@ class Scene:
             mesh.userface = []
             mesh.file = rel
         xml = out / "scene.xml"
-        xml.write_text(spec.to_xml())
+        atomic_write_text(xml, spec.to_xml())
         return xml
 
 
@@ -114,10 +115,9 @@ def _write_msh(path: Path, mesh: mujoco.MjsMesh) -> None:
     n = np.asarray(mesh.usernormal, np.float32)
     t = np.asarray(mesh.usertexcoord, np.float32)
     f = np.asarray(mesh.userface, np.int32)
-    with open(path, "wb") as fh:
-        fh.write(struct.pack("<4i", len(v) // 3, len(n) // 3, len(t) // 2, len(f) // 3))
-        for arr in (v, n, t, f):
-            fh.write(arr.astype(arr.dtype.newbyteorder("<")).tobytes())
+    parts = [struct.pack("<4i", len(v) // 3, len(n) // 3, len(t) // 2, len(f) // 3)]
+    parts += [arr.astype(arr.dtype.newbyteorder("<")).tobytes() for arr in (v, n, t, f)]
+    atomic_write_bytes(path, b"".join(parts))
 
 
 def _rgb(name: str, value: list, n: int) -> list[float]:
