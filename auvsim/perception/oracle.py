@@ -8,7 +8,6 @@ from auvsim.camera.intrinsics import Intrinsics
 from auvsim.camera.labels import ExposureFn, visible_cable
 from auvsim.camera.render import CameraFrame, CameraPose
 from auvsim.config import DetectorConfig
-from auvsim.metrics import points_in_quad
 from auvsim.perception.projection import footprint_quad, pixel_cov_to_seafloor, pixel_to_seafloor, seafloor_to_pixel
 from auvsim.routes import Route
 from auvsim.types import CableObservation, Detection, NavEstimate
@@ -29,20 +28,11 @@ class OracleDetector:
         cfg: DetectorConfig,
         exposure: ExposureFn | None = None,
     ) -> None:
-        self.route = route
         self.intr = intr
         self.cfg = cfg
         self._xyz = route.points_enu_m
         self._visible = visible_cable(route, exposure, cfg.oracle_exposure_threshold)
         self._spacing_m = float(np.median(np.diff(route.arc_m)))
-
-    def visible_in_footprint(self, pose: CameraPose) -> np.ndarray:
-        """Indices of visible route samples inside the footprint of `pose`."""
-        quad = footprint_quad(pose, self.intr)
-        lo, hi = quad.min(axis=0), quad.max(axis=0)
-        xy = self._xyz[:, :2]
-        near = np.flatnonzero(self._visible & np.all((xy >= lo) & (xy <= hi), axis=1))
-        return near[points_in_quad(xy[near], quad)]
 
     def visible_length_m(self, pose: CameraPose) -> tuple[float, np.ndarray]:
         """Exact length of visible cable inside the footprint (segments clipped to it) and the clipped midpoints."""
