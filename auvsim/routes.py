@@ -13,6 +13,7 @@ the paper's Figs. 7-8 show.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -59,15 +60,21 @@ class Route:
     seabed: Seabed = field(default_factory=Seabed)
     path_id: int | None = None
 
-    @property
+    @cached_property
     def arc_m(self) -> np.ndarray:
+        """Cumulative arc length of the polyline (cached: the route is immutable)."""
         return arc_length(self.points_enu_m[:, :2])
+
+    @cached_property
+    def spacing_m(self) -> float:
+        """Median sample spacing of the polyline."""
+        return float(np.median(np.diff(self.arc_m)))
 
     @property
     def length_m(self) -> float:
         return float(self.arc_m[-1])
 
-    @property
+    @cached_property
     def truth_frame(self) -> CableFrame:
         return CableFrame.from_points(self.points_enu_m[:, :2])
 

@@ -106,7 +106,7 @@ class Mission:
         self._arc_m = self.route.arc_m
         self._cable_xy = self.route.points_enu_m[:, :2]
         self._exposed = self.route.exposed_intervals_m
-        self._spacing_m = float(np.median(np.diff(self._arc_m)))
+        self._spacing_m = self.route.spacing_m
         self._cable_tree = cKDTree(self._cable_xy)
         self._start()
 

@@ -69,7 +69,7 @@ def buried_fraction_in_footprint(
     inside = points_in_quad(route.points_enu_m[:, :2], quad_xy)
     if not inside.any():
         return None, 0.0
-    spacing = float(np.median(np.diff(route.arc_m)))
+    spacing = route.spacing_m
     vis = visible_cable(route, exposure)
     n = int(inside.sum())
     return float(np.sum(inside & ~vis) / n), n * spacing

@@ -32,7 +32,7 @@ class OracleDetector:
         self.cfg = cfg
         self._xyz = route.points_enu_m
         self._visible = visible_cable(route, exposure, cfg.oracle_exposure_threshold)
-        self._spacing_m = float(np.median(np.diff(route.arc_m)))
+        self._spacing_m = route.spacing_m
 
     def visible_length_m(self, pose: CameraPose) -> tuple[float, np.ndarray]:
         """Exact length of visible cable inside the footprint (segments clipped to it) and the clipped midpoints."""
