@@ -138,6 +138,7 @@ class Mission:
 
     def run(self, progress: bool = False, video_path: Path | None = None) -> dict[str, Any]:
         from auvsim.camera import CameraFrame, camera_pose_from_data, camera_pose_from_nav
+        from auvsim.camera.render import camera_mount
         from auvsim.vehicle import GuidanceTarget
 
         cfg = self.cfg
@@ -160,6 +161,7 @@ class Mission:
                 segmentation=False,
             )
             self.renderer = renderer_ctx.__enter__()
+        mount = camera_mount(self.scene.model, self.scene.camera_name)
         end_status = "time_limit"
         mode = "search"
         try:
@@ -172,7 +174,7 @@ class Mission:
                 cam_xyz = self.scene.data.camera(self.scene.camera_name).xpos
                 cam_alt = float(cam_xyz[2] - self.scene.terrain_height_m(np.array(cam_xyz[0]), np.array(cam_xyz[1])))
                 true_pose = camera_pose_from_data(self.scene.model, self.scene.data, self.scene.camera_name, cam_alt)
-                est_pose = camera_pose_from_nav(nav, self.scene.model, self.scene.camera_name)
+                est_pose = camera_pose_from_nav(nav, self.scene.model, self.scene.camera_name, mount=mount)
                 if self.renderer is not None:
                     cam_frame = self.renderer.render(self.scene.data, truth.t_s, true_pose)
                 else:

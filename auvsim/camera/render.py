@@ -87,26 +87,46 @@ def camera_pose_from_data(
     return CameraPose(np.array(cam.xpos, float), np.array(cam.xmat, float).reshape(3, 3), float(altitude_m))
 
 
+@dataclass(frozen=True)
+class CameraMount:
+    """Where the camera (and the DVL altitude reference) sit on the vehicle: constant per model."""
+
+    pos_root_m: np.ndarray  # camera position in the vehicle (root body) frame
+    r_root_cam: np.ndarray  # camera orientation in the vehicle frame
+    altitude_ref_m: np.ndarray  # DVL site in the vehicle frame (zeros: the vehicle origin)
+
+
+def camera_mount(model: mujoco.MjModel, camera_name: str, dvl_site: str | None = None) -> CameraMount:
+    """Walk the body tree once for the camera and DVL mount (the mission reuses it every frame)."""
+    cam_id = _camera_id(model, camera_name)
+    root, pos_root, r_root_cam = _mount_in_root(model, cam_id)
+    if dvl_site is None:
+        prefix = camera_name.rsplit("/", 1)[0] + "/" if "/" in camera_name else ""
+        dvl_site = prefix + "dvl"
+    ref = _site_in_root(model, root, dvl_site)
+    return CameraMount(pos_root, r_root_cam, np.zeros(3) if ref is None else ref)
+
+
 def camera_pose_from_nav(
-    nav: NavEstimate, model: mujoco.MjModel, camera_name: str, dvl_site: str | None = None
+    nav: NavEstimate,
+    model: mujoco.MjModel,
+    camera_name: str,
+    dvl_site: str | None = None,
+    *,
+    mount: CameraMount | None = None,
 ) -> CameraPose:
     """The ESTIMATED camera pose: the navigation pose of the vehicle composed with the camera mount.
 
     `nav.altitude_m` is read as the vertical altitude of the DVL site (`<prefix>dvl`, next to the
     camera by default) or, without one, of the vehicle origin; the camera's own altitude follows from
-    the estimated attitude and the mount offset.
+    the estimated attitude and the mount offset. Pass a precomputed `mount` to skip the tree walk.
     """
-    cam_id = _camera_id(model, camera_name)
-    root, pos_root, r_root_cam = _mount_in_root(model, cam_id)
+    m = mount if mount is not None else camera_mount(model, camera_name, dvl_site)
     r_wb = rpy_to_matrix(nav.rpy_rad)
-    position = np.asarray(nav.position_enu_m, float) + r_wb @ pos_root
-    if dvl_site is None:
-        prefix = camera_name.rsplit("/", 1)[0] + "/" if "/" in camera_name else ""
-        dvl_site = prefix + "dvl"
-    ref = _site_in_root(model, root, dvl_site)
-    ref_z = float((r_wb @ ref)[2]) if ref is not None else 0.0
-    altitude = float(nav.altitude_m) + float((r_wb @ pos_root)[2]) - ref_z
-    return CameraPose(position, r_wb @ r_root_cam, altitude)
+    offset = r_wb @ m.pos_root_m
+    position = np.asarray(nav.position_enu_m, float) + offset
+    altitude = float(nav.altitude_m) + float(offset[2]) - float((r_wb @ m.altitude_ref_m)[2])
+    return CameraPose(position, r_wb @ m.r_root_cam, altitude)
 
 
 def configure_camera(model: mujoco.MjModel, cfg: CameraConfig, camera_name: str) -> Intrinsics:
