@@ -1,0 +1,250 @@
+"""GraphSLAM mapper in closed form: robust weights, gating, node spacing, bound growth, floors, the lazy chain."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import auvsim.mapping.graph_slam as graph_slam
+from auvsim.cable_frame import CableFrame
+from auvsim.config import MapperConfig, load_config
+from auvsim.mapping import CableMapper
+from auvsim.routes import PriorMap
+from auvsim.types import CableObservation, NavEstimate
+
+IMPROVED_MAPPER: MapperConfig = load_config(None, ["planner.kind=improved"]).mapper
+
+
+def _cfg(**overrides) -> MapperConfig:
+    return dataclasses.replace(IMPROVED_MAPPER, **overrides)
+
+
+def _prior(length_m: float, sigma_m, slope: float = 0.0) -> PriorMap:
+    """A straight prior along the frame's x axis at `slope` (cable frame = ENU), a point per metre."""
+    x = np.arange(0.0, length_m + 1e-9, 1.0)
+    sigma = np.broadcast_to(np.asarray(sigma_m, float), x.shape).copy()
+    pts = np.column_stack([x, slope * x])
+    return PriorMap(pts, sigma, CableFrame((0.0, 0.0), 0.0), "high", 0.0, 3.0 * float(sigma.max()))
+
+
+def _nav(x: float, y: float, dist: float = 0.0, sigma: float = 0.05, cov: np.ndarray | None = None) -> NavEstimate:
+    return NavEstimate(
+        t_s=dist,
+        position_enu_m=np.array([x, y, -100.0]),
+        rpy_rad=np.zeros(3),
+        velocity_body_mps=np.zeros(3),
+        altitude_m=2.0,
+        depth_m=98.0,
+        position_cov_m2=sigma**2 * np.eye(2) if cov is None else np.asarray(cov, float),
+        distance_travelled_m=dist,
+    )
+
+
+def _obs(points, nav: NavEstimate, det_sigma: float = 0.05, source: str = "camera") -> CableObservation:
+    pts = np.asarray(points, float).reshape(-1, 2)
+    return CableObservation(
+        t_s=nav.t_s,
+        points_enu_m=pts,
+        detection_cov_m2=np.repeat((det_sigma**2 * np.eye(2))[None], len(pts), axis=0),
+        nav_cov_m2=nav.position_cov_m2,
+        source=source,
+    )
+
+
+def _see(m: CableMapper, x: float, y: float, dist: float = 0.0, nav_sigma: float = 0.05, det_sigma: float = 0.05):
+    nav = _nav(x, y, dist, nav_sigma)
+    m.add_observation(_obs([[x, y]], nav, det_sigma), nav)
+    return m.update(nav)
+
+
+# --- robust weights and the gate ------------------------------------------------------------------------------
+
+SIGMA_P, SIGMA_D, SIGMA_N, FAR_Y = 50.0, 0.5, 0.01, 200.0
+Z = FAR_Y / np.hypot(SIGMA_P, SIGMA_D)  # the point's innovation in sigmas of map (the prior) + detection
+
+
+@pytest.mark.parametrize(
+    ("loss", "source", "weight"),
+    [
+        ("none", "camera", 1.0),
+        ("huber", "camera", 2.0 / Z),  # robust_k = 2
+        ("cauchy", "camera", 1.0 / (1.0 + (Z / 2.0) ** 2)),
+        ("huber", "tracker", 1.0 / (1.0 + Z**2)),  # a tracker point: tracker_robust_loss cauchy, k = 1
+        ("cauchy", "tracker", 1.0 / (1.0 + Z**2)),
+    ],
+)
+def test_one_points_information_is_its_detection_scaled_by_its_sources_robust_weight(loss, source, weight):
+    """One point 4 map sigmas off a 50 m prior: the station's posterior sigma is sigma_d / sqrt(w) (the prior's
+    1/2500 m^-2 and the 1 cm navigation change it by < 1e-3), w the IRLS weight of the point's loss."""
+    m = CableMapper(
+        _prior(200.0, SIGMA_P),
+        _cfg(robust_loss=loss, robust_k=2.0, tracker_robust_loss="cauchy", tracker_robust_k=1.0, gate_sigma=0.0),
+    )
+    nav = _nav(100.0, FAR_Y, sigma=SIGMA_N)
+    m.add_observation(_obs([[100.0, FAR_Y]], nav, SIGMA_D, source), nav)
+    post = m.update(nav)
+    assert post.normal_sigma_m[100] == pytest.approx(np.sqrt(SIGMA_D**2 / weight + SIGMA_N**2), rel=1e-3)
+    assert post.world_mean_m[100] == pytest.approx(FAR_Y, abs=0.1)  # the prior is too weak to hold it back
+
+
+@pytest.mark.parametrize(("y", "accepted"), [(240.0, True), (260.0, False)])
+def test_the_gate_rejects_a_point_beyond_gate_sigma_innovation_sigmas(y, accepted):
+    """gate_sigma 5 on a 50 m prior: 240 m off is 4.8 sigma (kept), 260 m is 5.2 sigma (rejected, map unchanged)."""
+    m = CableMapper(_prior(200.0, SIGMA_P), _cfg(gate_sigma=5.0))
+    before = m.posterior()
+    nav = _nav(100.0, y, sigma=SIGMA_N)
+    m.add_observation(_obs([[100.0, y]], nav, SIGMA_D), nav)
+    post = m.update(nav)
+    assert m.last_info.rejected_points == int(not accepted)
+    assert m.n_poses == int(accepted) and bool(m.observed[100]) is accepted
+    if accepted:
+        assert post.world_mean_m[100] == pytest.approx(y, abs=0.1)
+    else:
+        np.testing.assert_array_equal(post.world_mean_m, before.world_mean_m)
+        np.testing.assert_array_equal(post.normal_sigma_m, before.normal_sigma_m)
+
+
+def test_points_beyond_the_mapped_stretch_are_rejected_and_the_rest_of_the_frame_is_kept():
+    m = CableMapper(_prior(60.0, 5.0), _cfg())
+    nav = _nav(30.0, 1.0)
+    m.add_observation(_obs([[-3.0, 1.0], [30.0, 1.0], [64.0, 1.0]], nav), nav)
+    post = m.update(nav)
+    assert m.last_info.rejected_points == 2 and m.last_info.new_factors == 2  # one point factor, one pose
+    assert np.flatnonzero(m.observed).tolist() == [30]
+    assert post.world_mean_m[30] == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize("spacing_m", [0.5, 2.0])
+def test_an_observation_lands_on_its_own_station_at_any_node_spacing(spacing_m):
+    m = CableMapper(_prior(60.0, 5.0), _cfg(node_spacing_m=spacing_m))
+    post = _see(m, 40.0, 3.0)
+    j = int(np.argmin(np.abs(m.along_m - 40.0)))
+    assert m.along_m[j] == pytest.approx(40.0)
+    assert np.flatnonzero(m.observed).tolist() == [j]
+    assert post.world_mean_m[j] == pytest.approx(3.0, abs=0.01)
+    assert post.normal_sigma_m[j] < 0.1
+
+
+def test_where_along_a_straight_cable_a_point_is_seen_does_not_change_the_map():
+    """A featureless cable tells nothing about where along itself a point is: on a straight cable at slope 0.5
+    (10 m stations, no heading error to widen the snap), a point seen 4 m along from its station, from above it,
+    gives the same map as the same cable seen at the station."""
+    maps = []
+    for x in (100.0, 104.0):
+        m = CableMapper(_prior(300.0, 5.0, slope=0.5), _cfg(node_spacing_m=10.0, heading_error_deg=0.0))
+        maps.append(_see(m, x, 0.5 * x + 1.0, nav_sigma=1.0))
+        assert np.flatnonzero(m.observed).tolist() == [10]
+    for field in ("world_mean_m", "normal_mean_m", "normal_sigma_m", "relative_sigma_m"):
+        np.testing.assert_allclose(getattr(maps[1], field), getattr(maps[0], field), rtol=0, atol=1e-7)
+    assert maps[0].world_mean_m[10] - 50.0 > 0.1  # the sighting moved the map: the comparison has something to see
+
+
+# --- the vehicle-relative bound ---------------------------------------------------------------------------------
+
+
+def test_relative_bound_before_any_observation_adds_the_navigations_major_axis_variance():
+    """Navigation covariance with principal variances 4 and 0.25 m^2 at 30 deg: the bound adds 4 m^2, however
+    the ellipse is turned, to the 2 m prior (rel = sqrt(4 + 4))."""
+    m = CableMapper(_prior(60.0, 2.0), _cfg())
+    for deg in (0.0, 30.0, 90.0):
+        th = np.radians(deg)
+        rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        post = m.update(_nav(30.0, 0.0, 10.0, cov=rot @ np.diag([4.0, 0.25]) @ rot.T))
+        np.testing.assert_allclose(post.relative_sigma_m, np.sqrt(2.0**2 + 4.0), rtol=1e-12)
+        np.testing.assert_allclose(post.normal_sigma_m, 2.0, rtol=1e-12)
+
+
+def test_relative_bound_on_a_sloped_cable_is_the_normal_axis_detection_plus_the_drift_since_the_pose():
+    """Cable at slope 0.5: a perpendicular error e is e * sqrt(1 + 0.25) on the normal axis. A frame 4 m after
+    its (shared) pose carries the drift since it, (0.05 * 4 m)^2, on top of its 5 cm detection."""
+    m = CableMapper(_prior(60.0, 5.0, slope=0.5), _cfg(pose_spacing_m=5.0, nav_drift_frac=0.05, gate_sigma=0.0))
+    n1, n2 = _nav(20.0, 10.0, 0.0, 0.2), _nav(30.0, 15.0, 4.0, 0.2)
+    m.add_observation(_obs([[20.0, 10.0]], n1), n1)
+    m.add_observation(_obs([[30.0, 15.0]], n2), n2)
+    post = m.update(n2)
+    assert m.n_poses == 1
+    drift_m2 = (0.05 * 4.0) ** 2
+    # Station 30 was seen now (no drift since) through a pose 4 m back; station 20 at the pose, 4 m of drift ago.
+    assert post.relative_sigma_m[30] == pytest.approx(np.sqrt((0.05**2 + drift_m2) * 1.25), rel=1e-9)
+    assert post.relative_sigma_m[20] == pytest.approx(np.sqrt(0.05**2 * 1.25 + drift_m2 * 1.25), rel=1e-9)
+    # The absolute sigma there carries that drift too: the later frame's station is the less certain.
+    assert post.normal_sigma_m[30] ** 2 - post.normal_sigma_m[20] ** 2 > 0.5 * drift_m2 * 1.25
+
+
+def test_relative_bound_grows_with_the_larger_of_bias_like_drift_and_reported_covariance_growth():
+    """Station seen with 1 m navigation sigma: 100 m later with the same sigma it is bounded by 0.5 % of the
+    travel (0.5 m); 10 m later with sigma 1.5 m by the reported growth (2.25 - 1 m^2); plus the detection."""
+    m = CableMapper(_prior(60.0, 10.0), _cfg())
+    _see(m, 30.0, 0.0, dist=500.0, nav_sigma=1.0)
+    det_m2 = 0.05**2
+    assert m.update(_nav(40.0, 0.0, 500.0, 1.0)).relative_sigma_m[30] == pytest.approx(0.05, rel=1e-9)
+    biased = m.update(_nav(40.0, 0.0, 600.0, 1.0))
+    assert biased.relative_sigma_m[30] == pytest.approx(np.sqrt(det_m2 + (0.005 * 100.0) ** 2), rel=1e-9)
+    grown = m.update(_nav(40.0, 0.0, 510.0, 1.5))
+    assert grown.relative_sigma_m[30] == pytest.approx(np.sqrt(det_m2 + 1.5**2 - 1.0), rel=1e-9)
+    # Away from the station the bound is the envelope's growth on top, never below the station's own.
+    assert np.all(biased.relative_sigma_m >= biased.relative_sigma_m[30] - 1e-12)
+    # Nothing observed entered the graph: the map and its absolute sigma are those of the observation.
+    np.testing.assert_array_equal(grown.world_mean_m, biased.world_mean_m)
+
+
+def test_observed_sigma_is_floored_by_the_reported_navigation_and_the_prior_together():
+    """A station seen 240 m after a well-navigated first sighting, with 2 m reported navigation sigma: the graph
+    (0.1 % drift per metre) would claim ~0.35 m; the floor is 1 / sqrt(1 / 2^2 + 1 / 3^2) with the 3 m prior."""
+    m = CableMapper(_prior(300.0, 3.0), _cfg(shared_offset_frac=0.0, nav_drift_frac=0.001))
+    _see(m, 20.0, 0.0, dist=0.0, nav_sigma=0.05)
+    post = _see(m, 260.0, 0.0, dist=240.0, nav_sigma=2.0)
+    assert float(m.isam.marginalCovariance(graph_slam._sym("c", 260))[1, 1]) < 0.5**2
+    assert post.normal_sigma_m[260] == pytest.approx(1.0 / np.sqrt(1.0 / 2.0**2 + 1.0 / 3.0**2), rel=1e-6)
+    assert post.normal_sigma_m[20] < 0.1  # the first sighting, well navigated, is not floored up
+
+
+def test_navigation_error_learnt_from_a_precise_prior_moves_the_vehicle_relative_mean_not_the_map():
+    """A 10 cm prior and 2 m navigation: a cable seen 1 m off means the vehicle is 1 m off. The map stays near
+    the prior (< 1 % of the way: it weighs 2 m of navigation against a prior of decimetres); the vehicle-relative
+    mean is where the vehicle's navigation will find the cable, everywhere along the route."""
+    m = CableMapper(_prior(60.0, 0.1), _cfg(shared_offset_frac=0.0, gate_sigma=0.0))
+    post = _see(m, 30.0, 1.0, nav_sigma=2.0)
+    assert abs(post.world_mean_m[30]) < 0.01
+    assert post.normal_mean_m[30] == pytest.approx(1.0, abs=5e-3)
+    shift = post.normal_mean_m - post.world_mean_m  # the estimated navigation error, the same at every station
+    np.testing.assert_allclose(shift, post.normal_mean_m[30] - post.world_mean_m[30], atol=1e-3)
+
+
+# --- the lazily built prior chain ---------------------------------------------------------------------------------
+
+
+def _stream(prior: PriorMap, cfg: MapperConfig, points, chain_ahead: int, monkeypatch):
+    monkeypatch.setattr(graph_slam, "_CHAIN_AHEAD_NODES", chain_ahead)
+    m = CableMapper(prior, cfg)
+    for k, (x, y) in enumerate(points):
+        post = _see(m, x, y, dist=float(k))
+    return m, post
+
+
+@pytest.mark.parametrize(
+    ("length_m", "points", "correlation_m"),
+    [
+        # 201 stations: built to 199, the last one summarised by the tail factor.
+        (200.0, [(190.0 + k, 2.0) for k in range(8)], 5.0),
+        # 601 stations: the observation at 350 m extends the chain past the first 200 built.
+        (600.0, [(100.0, 1.0), (101.0, 1.0), (350.0, 2.0), (351.0, 2.0)], 20.0),
+    ],
+)
+def test_the_lazily_built_chain_gives_the_whole_chains_posterior(monkeypatch, length_m, points, correlation_m):
+    """The tail beyond the built stations is summarised exactly (one factor and its conditional mean): the same
+    mean and bounds as building every station, to rounding. The prior's last point is 3x less certain, so a
+    tail summary that took the wrong station's variance would show."""
+    sigma = np.full(int(length_m) + 1, 3.0)
+    sigma[-1] = 9.0
+    prior = _prior(length_m, sigma)
+    cfg = _cfg(prior_correlation_m=correlation_m)
+    lazy_m, lazy = _stream(prior, cfg, points, 200, monkeypatch)
+    whole_m, whole = _stream(prior, cfg, points, 10**6, monkeypatch)
+    assert lazy_m.n_built < lazy_m.n_nodes == whole_m.n_built
+    np.testing.assert_allclose(lazy.world_mean_m, whole.world_mean_m, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lazy.normal_sigma_m, whole.normal_sigma_m, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lazy.relative_sigma_m, whole.relative_sigma_m, rtol=0, atol=1e-9)
+    assert abs(whole.world_mean_m[-1]) > 0.5  # the tail moved with the observations: the check has something to see
