@@ -112,6 +112,9 @@ def test_points_beyond_the_mapped_stretch_are_rejected_and_the_rest_of_the_frame
     m.add_observation(_obs([[-3.0, 1.0], [30.0, 1.0], [64.0, 1.0]], nav), nav)
     post = m.update(nav)
     assert m.last_info.rejected_points == 2 and m.last_info.new_factors == 2  # one point factor, one pose
+    assert m.last_info.new_poses == 1 and m.last_info.new_frames == 1
+    m.update(_nav(31.0, 1.0, 1.0))
+    assert (m.last_info.new_frames, m.last_info.new_factors, m.last_info.new_poses) == (0, 0, 0)
     assert np.flatnonzero(m.observed).tolist() == [30]
     assert post.world_mean_m[30] == pytest.approx(1.0, abs=0.01)
 
@@ -139,6 +142,51 @@ def test_where_along_a_straight_cable_a_point_is_seen_does_not_change_the_map():
     for field in ("world_mean_m", "normal_mean_m", "normal_sigma_m", "relative_sigma_m"):
         np.testing.assert_allclose(getattr(maps[1], field), getattr(maps[0], field), rtol=0, atol=1e-7)
     assert maps[0].world_mean_m[10] - 50.0 > 0.1  # the sighting moved the map: the comparison has something to see
+
+
+def test_perfect_navigation_with_zero_covariance_still_maps_the_cable():
+    """A navigation estimate that states no error (a ground-truth pose) gives the detection's own sigma."""
+    m = CableMapper(_prior(60.0, 5.0), _cfg())
+    nav = _nav(30.0, 2.0, cov=np.zeros((2, 2)))
+    m.add_observation(_obs([[30.0, 2.0]], nav), nav)
+    post = m.update(nav)
+    assert np.all(np.isfinite(post.world_mean_m)) and np.all(np.isfinite(post.relative_sigma_m))
+    assert post.world_mean_m[30] == pytest.approx(2.0, abs=0.01)
+    assert post.normal_sigma_m[30] == pytest.approx(0.05, rel=0.01)
+
+
+def test_prior_map_error_model_interpolates_the_stated_local_sigma_at_the_stations():
+    """A prior stating a 2 m shared offset and a local sigma rising from 1 to 3 m along the route: before any
+    sighting the band at each station is sqrt(2^2 + local^2) with the local sigma of that station."""
+    x = np.arange(0.0, 100.0 + 1e-9, 1.0)
+    pts = np.column_stack([x, np.zeros_like(x)])
+    local = 1.0 + 2.0 * x / 100.0
+    prior = PriorMap(pts, np.sqrt(4.0 + local**2), CableFrame((0.0, 0.0), 0.0), "high", 0.0, 9.0, 2.0, local, 30.0)
+    m = CableMapper(prior, _cfg(node_spacing_m=2.0))
+    stations_local = 1.0 + 2.0 * m.along_m / 100.0
+    np.testing.assert_allclose(m.posterior().normal_sigma_m, np.sqrt(4.0 + stations_local**2), rtol=1e-9)
+    assert m.shared_sigma_m == 2.0 and m.prior_correlation_m == 30.0
+
+
+@pytest.mark.parametrize(("slope", "widened"), [(0.095, False), (0.1, True)])
+def test_heading_from_data_retabulates_the_envelope_only_past_five_percent_of_the_current_angle(slope, widened):
+    """21 stations of a cable departing from a straight prior at a constant slope: the band beyond them grows
+    with the heading angle 3 x RMS(departure slope), taken only when it differs from the configured 15 deg by
+    more than 5 % (slope 0.095: 3 %, kept; 0.1: 8.6 %, taken)."""
+    from auvsim.mapping import envelope_from_config
+
+    cfg = _cfg(gate_sigma=0.0)
+    m = CableMapper(_prior(100.0, 5.0), cfg)
+    for k, x in enumerate(np.arange(20.0, 41.0, 1.0)):
+        nav = _nav(x, 1.0 + slope * (x - 20.0), float(k))
+        m.add_observation(_obs([[x, 1.0 + slope * (x - 20.0)]], nav), nav)
+    post = m.update(nav)
+    dev_slope = np.diff(post.world_mean_m - m.prior_normal_m)[20:40]
+    t, t_cfg = 3.0 * float(np.sqrt(np.mean(dev_slope**2))), np.tan(np.radians(cfg.heading_error_deg))
+    assert bool(abs(t - t_cfg) > 0.05 * t_cfg) is widened and abs(t - t_cfg) > 0.02 * t_cfg  # the case it means
+    heading_deg = float(np.degrees(np.arctan(t if widened else t_cfg)))
+    env_5m = float(envelope_from_config(np.array([5.0]), cfg, heading_error_deg=heading_deg)[0]) / 3.0
+    assert post.normal_sigma_m[45] == pytest.approx(np.hypot(post.normal_sigma_m[40], env_5m), rel=1e-6)
 
 
 # --- the vehicle-relative bound ---------------------------------------------------------------------------------
