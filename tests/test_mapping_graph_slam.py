@@ -296,3 +296,5 @@ def test_the_lazily_built_chain_gives_the_whole_chains_posterior(monkeypatch, le
     np.testing.assert_allclose(lazy.normal_sigma_m, whole.normal_sigma_m, rtol=0, atol=1e-9)
     np.testing.assert_allclose(lazy.relative_sigma_m, whole.relative_sigma_m, rtol=0, atol=1e-9)
     assert abs(whole.world_mean_m[-1]) > 0.5  # the tail moved with the observations: the check has something to see
+    # The batch re-solve of the same (lazy) graph, tail summary included, gives the same map.
+    np.testing.assert_allclose(lazy_m.batch_solve()[0], lazy.world_mean_m, rtol=0, atol=1e-6)
