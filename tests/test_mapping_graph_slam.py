@@ -189,6 +189,18 @@ def test_heading_from_data_retabulates_the_envelope_only_past_five_percent_of_th
     assert post.normal_sigma_m[45] == pytest.approx(np.hypot(post.normal_sigma_m[40], env_5m), rel=1e-6)
 
 
+def test_the_shared_offsets_huber_weight_follows_the_learnt_offset_to_within_five_percent():
+    """Ten sightings of a cable 20 m off a prior whose 5 m sigma is half shared offset: the offset is learnt at
+    about 3 of its sigmas, and the Huber kernel on its prior (applied by IRLS) has the weight sigma / |offset|
+    of that estimate, to within the 5 % the swap tolerates."""
+    m = CableMapper(_prior(100.0, 5.0), _cfg(gate_sigma=0.0, shared_offset_frac=0.5))
+    for k in range(10):
+        _see(m, 20.0 + k, 20.0, dist=float(k))
+    offset_m = m.isam.calculateEstimate().atPoint2(graph_slam._sym("s", 0))[1]
+    assert abs(offset_m) > 2.5 * m.shared_sigma_m
+    assert m._s_weight == pytest.approx(m.shared_sigma_m / abs(offset_m), rel=0.05)
+
+
 # --- the vehicle-relative bound ---------------------------------------------------------------------------------
 
 
