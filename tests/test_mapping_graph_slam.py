@@ -201,6 +201,19 @@ def test_the_shared_offsets_huber_weight_follows_the_learnt_offset_to_within_fiv
     assert m._s_weight == pytest.approx(m.shared_sigma_m / abs(offset_m), rel=0.05)
 
 
+def test_one_sightings_pull_along_the_route_does_not_depend_on_the_node_spacing():
+    """The prior's correlation length is in metres: a cable seen 3 m off at 40 m pulls the map at 60, 100 and
+    140 m by the same amount with 0.5, 1 or 2 m stations (to 1 cm; the pull falls from 2.5 to 1.4 m there)."""
+    pulled = []
+    for spacing_m in (0.5, 1.0, 2.0):
+        m = CableMapper(_prior(200.0, 5.0), _cfg(gate_sigma=0.0, shared_offset_frac=0.0, node_spacing_m=spacing_m))
+        post = _see(m, 40.0, 3.0)
+        pulled.append(np.interp([60.0, 100.0, 140.0], m.along_m, post.world_mean_m))
+    np.testing.assert_allclose(pulled[0], pulled[1], atol=0.01)
+    np.testing.assert_allclose(pulled[2], pulled[1], atol=0.01)
+    assert pulled[1][0] > 2.0 and 1.0 < pulled[1][2] < 0.6 * pulled[1][0]
+
+
 # --- the vehicle-relative bound ---------------------------------------------------------------------------------
 
 
