@@ -434,6 +434,23 @@ class MapperConfig:
         doc="switch (off, paper: no pose-bias state): a shared navigation drift-rate variable in the pose chain; "
         "exists because dead-reckoning error grows like a heading/scale bias, not white noise",
     )
+    nav_bias_states: str = knob(
+        "off",
+        choices=("off", "heading", "heading_dvl"),
+        doc="switch (off, paper: no vehicle-bias states): the vehicle's heading bias [rad] (heading) and also its "
+        "DVL scale factor (heading_dvl) as graph variables, constant per mission as the vehicle model draws them "
+        "(vehicle/navigation.py); the dead-reckoned displacement between poses is corrected by them, so cable "
+        "observations correct navigation (cable-aided navigation; supersedes drift_rate_variable's drift rate); "
+        "exists because a constant heading bias rotates the whole dead-reckoned track, which a drift rate per "
+        "metre travelled only matches on a straight track",
+    )
+    nav_heading_share: float = knob(
+        0.5,
+        lo=0.0,
+        hi=1.0,
+        doc="with nav_bias_states: share of the nav_drift_frac variance the bias priors give the heading bias "
+        "(prior 1-sigma nav_drift_frac * sqrt(share) rad), the rest the DVL scale factor (models/auv.json: 0.5)",
+    )
     correlated_prior: bool = knob(
         True,
         doc="switch (on, our reading of the paper, whose Figs. 3-4 show one observation moving the whole prior "

@@ -94,6 +94,7 @@ from auvsim.config import MapperConfig
 from auvsim.errors import ConfigError
 from auvsim.mapping.catenary import envelope_from_config
 from auvsim.mapping.envelope_min import dense_min, lower_envelope_min
+from auvsim.mapping.nav_bias import bias_jacobian, bias_prior_sigmas, extrapolate_error, white_sigma_m
 from auvsim.routes import PriorMap
 from auvsim.types import CableObservation, NavEstimate, Posterior
 
@@ -274,6 +275,20 @@ class CableMapper:
             )
         )
         values.insert(b_key, np.zeros(2))
+        self._bias_mode = self.cfg.nav_bias_states
+        self._beta = np.zeros(2)  # estimated (heading bias [rad], DVL scale [-]); see nav_bias.py
+        self._beta_sigma = bias_prior_sigmas(self.cfg.nav_drift_frac, self.cfg.nav_heading_share)
+        if self._bias_mode != "off":
+            # Key char u sorts between s and v: the delta-vector positions read below stay as they are.
+            graph.add(
+                gtsam.PriorFactorPoint2(
+                    _sym("u", 0), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(self._beta_sigma.copy())
+                )
+            )
+            values.insert(_sym("u", 0), np.zeros(2))
+        # The earliest navigation estimate seen (cable frame, distance, ENU covariance): with bias states the
+        # pose chain starts here, so the first sighting's error is tied to the biases by the travel to it.
+        self._anchor: tuple[np.ndarray, float, np.ndarray] | None = None
         # The chain is built lazily: stations ahead of the furthest observed one enter the graph only when
         # needed, the unobserved rest summarised exactly by one factor on the last built node (what
         # eliminating a prior-only tail leaves; see `_tail_messages`). A graph of the whole route made
@@ -306,6 +321,7 @@ class CableMapper:
         self._last_det_var_m2 = np.zeros(n)  # lateral detection variance of that observation
         self._var_s_m2 = self.shared_sigma_m**2
         self._nav_err_last = np.zeros(2)  # estimated navigation error (x_hat - v) at the last pose, cable frame
+        self._x_last = np.zeros(2)  # the navigation estimate at the last pose, cable frame
         self._drift_rate = np.zeros(2)
         self._dist_last = 0.0
         self.last_info: UpdateInfo | None = None
@@ -443,19 +459,55 @@ class CableMapper:
     def add_observation(self, obs: CableObservation, nav: NavEstimate) -> None:
         """Queue one observation frame; `nav` is the navigation estimate at the observation time."""
         self.observations.append(obs)
+        self._see_nav(nav)
         if len(obs.points_enu_m):
             self._pending.append((obs, nav))
+
+    def _see_nav(self, nav: NavEstimate) -> None:
+        if self._anchor is None:
+            x_c = self.frame.to_cable(np.asarray(nav.position_enu_m, float)[:2])
+            self._anchor = (x_c, float(nav.distance_travelled_m), np.asarray(nav.position_cov_m2, float))
 
     def _pose_for(self, x_c: np.ndarray, dist: float, cov_enu: np.ndarray, graph, values) -> tuple[int, bool]:
         """The pose a frame at distance `dist` attaches to; opens a new one `pose_spacing_m` after the last."""
         if self._prev_pose is not None and dist - self._prev_pose[1] < self.cfg.pose_spacing_m:
             return self.n_poses - 1, False
+        if self._prev_pose is None and self._bias_mode != "off" and self._anchor is not None:
+            x_a, d_a, cov_a = self._anchor
+            if d_a < dist:
+                # The chain's first pose: the earliest estimate, with its covariance (the start's) as prior.
+                values.insert(_sym("v", 0), x_a)
+                cov_c = self.frame.cov_to_cable(cov_a) + _MIN_VAR_M2 * np.eye(2)
+                graph.add(gtsam.PriorFactorPoint2(_sym("v", 0), x_a, gtsam.noiseModel.Gaussian.Covariance(cov_c)))
+                self._prev_pose = (x_a, d_a, cov_a)
+                self._pose_theta.append(x_a)
+                self.n_poses = 1
         k = self.n_poses
         vk = _sym("v", k)
         values.insert(vk, x_c)
         if self._prev_pose is None:
             cov_c = self.frame.cov_to_cable(cov_enu) + _MIN_VAR_M2 * np.eye(2)
             graph.add(gtsam.PriorFactorPoint2(vk, x_c, gtsam.noiseModel.Gaussian.Covariance(cov_c)))
+        elif self._bias_mode != "off":
+            x_prev, d_prev, _ = self._prev_pose
+            # e_k - e_{k-1} = A(dx_hat) beta + w (nav_bias.py): linear in (v_{k-1}, v_k, beta), exact at zero.
+            jac = bias_jacobian(x_c - x_prev, self._bias_mode)
+            sigma_w = np.sqrt(white_sigma_m(self.cfg.nav_drift_frac, dist - d_prev) ** 2 + _MIN_VAR_M2)
+            eye = np.eye(2)
+            jf = gtsam.JacobianFactor(
+                _sym("v", k - 1),
+                eye,
+                vk,
+                -eye,
+                _sym("u", 0),
+                -jac,
+                -(x_c - x_prev),
+                gtsam.noiseModel.Isotropic.Sigma(2, sigma_w),
+            )
+            lin = gtsam.Values()
+            for key in (_sym("v", k - 1), vk, _sym("u", 0)):
+                lin.insert(key, np.zeros(2))
+            graph.add(gtsam.LinearContainerFactor(jf, lin))
         else:
             x_prev, d_prev, _ = self._prev_pose
             # Dead-reckoning error e = x_hat - v grows like a heading/scale bias: e_k - e_{k-1} =
@@ -556,6 +608,7 @@ class CableMapper:
             nav: the current navigation estimate (for the vehicle-relative bound).
         """
         t0 = time.perf_counter()
+        self._see_nav(nav)
         n_frames, n_factors, rejected, n_poses = len(self._pending), 0, 0, 0
         if n_frames:
             graph = gtsam.NonlinearFactorGraph()
@@ -592,7 +645,13 @@ class CableMapper:
             x_last, d_last, _ = self._prev_pose
             v_last = self._pose_theta[-1] + delta[len(delta) - 2 :]
             self._nav_err_last = x_last - v_last
+            self._x_last = x_last
             self._dist_last = d_last
+        if self._bias_mode != "off":
+            u_key = _sym("u", 0)
+            # Inserted at zero with relinearisation off: the estimate is the delta.
+            self._beta = np.asarray(self.isam.getDelta().at(u_key), float).copy()
+            self._beta_sigma = np.sqrt(np.maximum(np.diag(self.isam.marginalCovariance(u_key)), 0.0))
         self._slope = np.gradient(self.mean_m, self.h_m)
         self._slope_gain = 1.0 + self._slope**2
         # Floor on an observed station's absolute sigma: what the vehicle's reported navigation then
@@ -647,7 +706,7 @@ class CableMapper:
         # the estimated drift rate; a sloped cable also shifts laterally by an along error.
         nav_mean = self.mean_m.copy()
         if nav is not None and self.n_poses:
-            e_now = self._nav_err_last + max(nav.distance_travelled_m - self._dist_last, 0.0) * self._drift_rate
+            e_now = self._nav_error_now(nav)
             nav_mean += e_now[1] - self._slope * e_now[0]
         return Posterior(
             along_m=self.along_m.copy(),
@@ -657,6 +716,37 @@ class CableMapper:
             relative_sigma_m=np.sqrt(rel2),
             t_s=t_s,
         )
+
+    def _nav_error_now(self, nav: NavEstimate) -> np.ndarray:
+        """The estimated navigation error (estimate - truth) now, cable frame: the last pose's, carried forward.
+
+        With bias states by the estimated biases over the dead-reckoned displacement since that pose;
+        otherwise by the drift rate over the distance travelled (zero with drift_rate_variable off).
+        """
+        if not self.n_poses:
+            return np.zeros(2)
+        if self._bias_mode != "off":
+            x_c = self.frame.to_cable(np.asarray(nav.position_enu_m, float)[:2])
+            return extrapolate_error(self._nav_err_last, x_c - self._x_last, self._beta, self._bias_mode)
+        return self._nav_err_last + max(nav.distance_travelled_m - self._dist_last, 0.0) * self._drift_rate
+
+    def vehicle_position_enu(self, nav: NavEstimate) -> np.ndarray:
+        """(2,) the vehicle's horizontal position [ENU m] as the graph has it now: `nav` less its estimated error.
+
+        Before the first pose (no cable seen) it is the navigation estimate itself.
+        """
+        e_c = self._nav_error_now(nav)
+        c, s = np.cos(self.frame.bearing_rad), np.sin(self.frame.bearing_rad)
+        e_enu = np.array([c * e_c[0] - s * e_c[1], s * e_c[0] + c * e_c[1]])
+        return np.asarray(nav.position_enu_m, float)[:2] - e_enu
+
+    @property
+    def nav_bias(self) -> tuple[np.ndarray, np.ndarray]:
+        """(estimate, marginal 1-sigma) of (heading bias [rad], DVL scale error [-]); the prior without bias states.
+
+        Sign as the vehicle model's: the AHRS reads heading + bias, the DVL (1 + scale) times the velocity.
+        """
+        return self._beta.copy(), self._beta_sigma.copy()
 
     # ----------------------------------------------------------------------------------------
     def posterior(self) -> Posterior:

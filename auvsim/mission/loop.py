@@ -25,7 +25,7 @@ from auvsim.mission.log import (
     csv_cell,
     trajectory_row,
 )
-from auvsim.mission.scoring import MissionScoring
+from auvsim.mission.scoring import MissionScoring, NavErrorTally
 from auvsim.planning import PlanCommand, make_planner
 from auvsim.routes import PriorMap, Route, make_prior, route_from_config
 from auvsim.scene.names import VEHICLE_PREFIX
@@ -162,6 +162,7 @@ class Mission(MissionScoring):
         self.planner = make_planner(cfg.planner, self.prior, self.along_start_m, self.along_end_m)
         self.tracker_rig = self._make_tracker_rig()
         self.log = MissionLog()
+        self.nav_tally = NavErrorTally()
         if getattr(self, "_streams", None) is not None:
             self._streams.close()  # a reset mission starts a new log; stream_to() again to stream it
         self._streams: RunStreams | None = None
@@ -284,6 +285,7 @@ class Mission(MissionScoring):
             self.mapper.add_observation(det.observation, nav)
         # Every frame: the bound relative to the vehicle grows with the drift since each observation.
         self.posterior = self.mapper.update(nav)
+        self.nav_tally.add(truth.position_enu_m[:2], nav.position_enu_m[:2], self.mapper.vehicle_position_enu(nav))
         if det is not None and self.log.first_posterior is None:
             self.log.first_posterior = self.posterior
             self.log.snapshots.append(self.mapper.snapshot())

@@ -21,6 +21,42 @@ from auvsim.metrics import (
 from auvsim.types import Detection
 
 
+class NavErrorTally:
+    """Horizontal navigation error against truth, per frame: the dead-reckoned estimate and the mapper's.
+
+    The mapper's is `CableMapper.vehicle_position_enu`: the estimate less the graph's estimated error (the
+    navigation the cable corrects). The cable-normal component is the part a featureless cable observes.
+    """
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.sum_sq_m2 = np.zeros(2)  # (dead reckoning, mapper)
+        self.last_m = np.full((2, 2), np.nan)  # rows: dead reckoning, mapper; ENU error vectors
+
+    def add(self, true_xy_enu_m: np.ndarray, nav_xy_enu_m: np.ndarray, mapper_xy_enu_m: np.ndarray) -> None:
+        err = np.stack([nav_xy_enu_m - true_xy_enu_m, mapper_xy_enu_m - true_xy_enu_m])
+        self.sum_sq_m2 += np.einsum("ij,ij->i", err, err)
+        self.last_m = err
+        self.n += 1
+
+    def results(self, bearing_rad: float) -> dict[str, Any]:
+        """End and RMS errors [m]; `bearing_rad`: the cable frame's along axis (for the normal component)."""
+        if self.n == 0:
+            return {}
+        normal = np.array([-np.sin(bearing_rad), np.cos(bearing_rad)])
+        end = np.linalg.norm(self.last_m, axis=1)
+        rms = np.sqrt(self.sum_sq_m2 / self.n)
+        end_normal = np.abs(self.last_m @ normal)
+        return {
+            "nav_error_end_m": float(end[0]),
+            "nav_error_rms_m": float(rms[0]),
+            "nav_error_normal_end_m": float(end_normal[0]),
+            "nav_error_mapper_end_m": float(end[1]),
+            "nav_error_mapper_rms_m": float(rms[1]),
+            "nav_error_mapper_normal_end_m": float(end_normal[1]),
+        }
+
+
 class MissionScoring:
     """The truth-side half of `Mission` (a mixin): with the simulator and renderer, the only code that reads truth.
 
@@ -148,6 +184,7 @@ class MissionScoring:
                 truth_an + self._nav_shift_an(), post.normal_mean_m, 0.5
             ),
             **self._tracker_metrics(),
+            **self._nav_metrics(),
             "exposed_length_m": float(total_length(self._exposed)),
             "route_length_m": float(length),
             "prior_model": self.cfg.displacement.prior_model,
@@ -183,6 +220,21 @@ class MissionScoring:
             "tracker_first_contact_arc_m": rig.log.first_contact_arc_m,
             "burial_cover_rms_m": rms,
             "burial_stations_mapped": len(along),
+        }
+
+    def _nav_metrics(self) -> dict[str, Any]:
+        """Navigation error (NavErrorTally) and the true and estimated heading bias and DVL scale error."""
+        tally = getattr(self, "nav_tally", None)
+        if tally is None:
+            return {}
+        beta, sigma = self.mapper.nav_bias
+        return {
+            **tally.results(self.prior.frame.bearing_rad),
+            "nav_heading_bias_rad": float(self.vehicle.sensors.heading_bias_rad),
+            "nav_heading_bias_est_rad": float(beta[0]),
+            "nav_heading_bias_sigma_rad": float(sigma[0]),
+            "nav_dvl_scale_error": float(self.vehicle.sensors.scale_error),
+            "nav_dvl_scale_error_est": float(beta[1]),
         }
 
     def _nav_shift_an(self) -> np.ndarray:
