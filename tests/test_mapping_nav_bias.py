@@ -225,3 +225,25 @@ def test_a_mission_reports_navigation_error_of_dead_reckoning_and_of_the_joint_e
     assert res["nav_heading_bias_est_rad"] == mission.mapper.nav_bias[0][0] != 0.0  # the cable was seen
     assert 0.0 <= res["nav_error_normal_end_m"] <= res["nav_error_end_m"] + 1e-12
     assert res["nav_error_mapper_end_m"] != res["nav_error_end_m"]  # the graph moved the estimate
+
+
+def test_synthetic_stream_with_a_heading_bias_rotates_and_scales_the_track_about_its_start():
+    from auvsim.routes import reference_route
+    from auvsim.testing.synthetic import tracking_stream
+
+    b, s = 0.01, 0.005
+    frames = tracking_stream(
+        reference_route(4),
+        np.random.default_rng(0),
+        initial_sigma_m=0.0,
+        end_arc_m=60.0,
+        heading_bias_rad=b,
+        scale_error=s,
+    )
+    est = np.array([f.nav.position_enu_m[:2] for f in frames])
+    truth = est - np.array([f.nav_error_enu_m for f in frames])
+    expect = est[0] + (1.0 + s) * (truth - truth[0]) @ _rot(b).T
+    assert est == pytest.approx(expect, abs=1e-9)
+    assert np.linalg.norm(frames[-1].nav_error_enu_m) > 0.5 * b * 55.0  # a real error, not zero
+    seen = [f for f in frames if f.observation is not None]
+    assert len(seen) > 0.5 * len(frames)

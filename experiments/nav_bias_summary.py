@@ -1,0 +1,84 @@
+"""Navigation error with and without the joint vehicle-and-cable estimate, from a sweep of experiments/grids/nav_bias.toml.
+
+Groups the runs by planner, mapper.nav_bias_states and displacement level and writes mean +- std over trials of
+the end and RMS horizontal navigation error of dead reckoning and of the mapper's corrected position
+(`CableMapper.vehicle_position_enu`), its cable-normal end component, the heading-bias estimate's error and
+the observation efficiency.
+Usage: python experiments/nav_bias_summary.py DIR [--json]   (DIR: the sweep's out folder; writes DIR/summary.md, .json)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.atomic import atomic_write_text
+
+COLUMNS = (
+    ("nav_error_end_m", "DR end m"),
+    ("nav_error_mapper_end_m", "mapper end m"),
+    ("nav_error_normal_end_m", "DR normal end m"),
+    ("nav_error_mapper_normal_end_m", "mapper normal end m"),
+    ("nav_error_rms_m", "DR RMS m"),
+    ("nav_error_mapper_rms_m", "mapper RMS m"),
+    ("heading_bias_error_mrad", "|b est - b| mrad"),
+    ("observation_efficiency", "efficiency"),
+)
+
+
+def load_runs(out: Path) -> list[dict]:
+    rows = []
+    for res_file in sorted(out.glob("runs/*/results.json")):
+        cfg = tomllib.loads((res_file.parent / "config.toml").read_text())
+        r = json.loads(res_file.read_text())
+        if "nav_error_end_m" not in r:
+            continue
+        r["heading_bias_error_mrad"] = 1e3 * abs(r["nav_heading_bias_est_rad"] - r["nav_heading_bias_rad"])
+        r["group"] = (cfg["planner"]["kind"], cfg["mapper"]["nav_bias_states"], cfg["displacement"]["level"])
+        rows.append(r)
+    return rows
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for r in rows:
+        groups[r["group"]].append(r)
+    out = []
+    for (planner, mode, level), rs in sorted(groups.items()):
+        row = {"planner": planner, "nav_bias_states": mode, "level": level, "n": len(rs)}
+        for key, _ in COLUMNS:
+            v = np.array([r[key] for r in rs if r.get(key) is not None], float)
+            row[key] = [float(v.mean()), float(v.std())] if len(v) else None
+        out.append(row)
+    return out
+
+
+def markdown(summary: list[dict]) -> str:
+    head = "| planner | nav_bias_states | level | n | " + " | ".join(t for _, t in COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (4 + len(COLUMNS))]
+    for s in summary:
+        cells = [f"{s[k][0]:.2f} ± {s[k][1]:.2f}" if s[k] is not None else "-" for k, _ in COLUMNS]
+        lines.append(
+            f"| {s['planner']} | {s['nav_bias_states']} | {s['level']} | {s['n']} | " + " | ".join(cells) + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("dir", type=Path)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    summary = summarise(load_runs(args.dir))
+    atomic_write_text(args.dir / "summary.json", json.dumps(summary, indent=1))
+    atomic_write_text(args.dir / "summary.md", markdown(summary))
+    print(json.dumps(summary, indent=1) if args.json else markdown(summary))
+
+
+if __name__ == "__main__":
+    main()
