@@ -6,6 +6,7 @@ import dataclasses
 import subprocess
 import sys
 
+import gtsam
 import numpy as np
 import pytest
 
@@ -140,9 +141,12 @@ def test_off_leaves_the_mapper_as_it_was_and_the_drift_rate_model_corrects_less(
     m_off, _, fixed_off = _stream(_cfg("off"), b_true, 0.0)
     m_ref, _, fixed_ref = _stream(IMPROVED_MAPPER, b_true, 0.0)
     assert m_off.nav_bias[0].tolist() == [0.0, 0.0]
+    u_key = gtsam.symbol("u", 0)
+    assert not m_off.isam.getLinearizationPoint().exists(u_key)  # off: no bias variable in the graph at all
     assert np.array_equal(m_off.posterior().normal_mean_m, m_ref.posterior().normal_mean_m)
     assert np.array_equal(fixed_off, fixed_ref)
-    _, _, fixed_on = _stream(_cfg("heading"), b_true, 0.0)
+    m_on, _, fixed_on = _stream(_cfg("heading"), b_true, 0.0)
+    assert m_on.isam.getLinearizationPoint().exists(u_key)
     # Zig-zag legs: the drift per metre travelled points the wrong way on every other leg.
     assert fixed_on[-1] < fixed_off[-1]
 

@@ -8,6 +8,7 @@ measured in the same run.
 
 Usage: python experiments/bench/bench_scaling.py [--sizes-km 0.3 1 3 10] [--sim-s 1200] [--long-km 100 --long-sim-s 3600]
        [--mapper-only]   (the mapper alone on a synthetic tracking stream of the same duration: its own share)
+       [--set SECTION.KEY=VALUE ...]   (extra config for every size, e.g. mapper.nav_bias_states=heading)
 Goals (issue 14): CPU per simulated s at 10 km within 1.5x of 0.3 km; peak RSS at 10 km <= 1.5 GB and at
 100 km (one simulated hour) <= 4 GB; mapper update p95 at 10 km <= 5 ms.
 """
@@ -51,7 +52,7 @@ def meander_route_csv(path: Path, length_m: float, seed: int = 0) -> list[list[f
     return buried
 
 
-def child(length_km: float, sim_s: float, workdir: Path) -> dict:
+def child(length_km: float, sim_s: float, workdir: Path, extra: list[str] = ()) -> dict:
     from auvsim.config import load_config
     from auvsim.mission import Mission
 
@@ -65,6 +66,7 @@ def child(length_km: float, sim_s: float, workdir: Path) -> dict:
         "planner.kind=improved",
         "detector.kind=oracle",
         f"run.time_limit_s={sim_s}",
+        *extra,
     ]
     cfg = load_config(None, overrides)
     c0, w0 = time.process_time(), time.perf_counter()
@@ -117,7 +119,7 @@ def child(length_km: float, sim_s: float, workdir: Path) -> dict:
     }
 
 
-def child_mapper(length_km: float, sim_s: float, workdir: Path) -> dict:
+def child_mapper(length_km: float, sim_s: float, workdir: Path, extra: list[str] = ()) -> dict:
     """The mapper alone on the same route, fed a synthetic tracking stream (`auvsim/testing/synthetic.py`)."""
     from auvsim.config import load_config
     from auvsim.mapping import CableMapper
@@ -134,6 +136,7 @@ def child_mapper(length_km: float, sim_s: float, workdir: Path) -> dict:
             "route.depth_m=775",
             "route.initial_uncertainty_m=77.5",
             "planner.kind=improved",
+            *extra,
         ],
     )
     c0, w0 = time.process_time(), time.perf_counter()
@@ -181,10 +184,13 @@ def child_mapper(length_km: float, sim_s: float, workdir: Path) -> dict:
     }
 
 
-def run_size(length_km: float, sim_s: float, timeout_s: float, mapper_only: bool = False) -> dict:
+def run_size(
+    length_km: float, sim_s: float, timeout_s: float, mapper_only: bool = False, extra: list[str] = ()
+) -> dict:
     with tempfile.TemporaryDirectory(prefix="bench_scaling_") as tmp:
         cmd = [sys.executable, __file__, "--child", str(length_km), "--sim-s", str(sim_s), "--workdir", tmp]
         cmd += ["--mapper-only"] if mapper_only else []
+        cmd += [f"--set={s}" for s in extra]
         try:
             # cwd = tmp: the scene's cable-mesh cache goes there, not into the repository.
             p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, cwd=tmp)
@@ -210,17 +216,18 @@ def main() -> None:
         action="store_true",
         help="the mapper alone on a synthetic tracking stream (CPU time per update), not the whole mission",
     )
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="extra config, every size")
     ap.add_argument("--child", type=float, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--workdir", type=Path, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
         fn = child_mapper if args.mapper_only else child
-        print(json.dumps(fn(args.child, args.sim_s, args.workdir)))
+        print(json.dumps(fn(args.child, args.sim_s, args.workdir, args.set)))
         return
 
-    rows = [run_size(km, args.sim_s, args.timeout_s, args.mapper_only) for km in args.sizes_km]
+    rows = [run_size(km, args.sim_s, args.timeout_s, args.mapper_only, args.set) for km in args.sizes_km]
     if args.long_km > 0:
-        rows.append(run_size(args.long_km, args.long_sim_s, args.timeout_s, args.mapper_only))
+        rows.append(run_size(args.long_km, args.long_sim_s, args.timeout_s, args.mapper_only, args.set))
     base = next((r for r in rows if "error" not in r), None)
     print(
         f"{'route':>8} {'nodes':>7} {'sim s':>6} {'build s':>8} {'CPU ms/sim s':>13} {'ratio':>6} "

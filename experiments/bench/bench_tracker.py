@@ -3,7 +3,8 @@
 Each mission runs whole (improved planner, oracle camera); the mapper's own timer (`mapper.last_info.total_s`)
 is read after every camera frame, so each sample covers the ISAM2 update with that frame's tracker records
 (10 per frame at 10 Hz) and the camera's points. Goal (issue 17): p95 <= 10 ms with the tracker.
-Usage: python experiments/bench/bench_tracker.py [--seconds 1200] [--rate-hz 10] [--json]
+Usage: python experiments/bench/bench_tracker.py [--seconds 1200] [--rate-hz 10] [--set SECTION.KEY=VALUE ...] [--json]
+(--set applies to both missions, e.g. mapper.nav_bias_states=heading.)
 """
 
 from __future__ import annotations
@@ -44,10 +45,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1200.0, help="simulated seconds per mission")
     ap.add_argument("--rate-hz", type=float, default=10.0, help="tracker record rate")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="for both missions")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    base = mapper_latencies(["scene.clutter=none"], a.seconds)
-    trk = mapper_latencies(["scene.clutter=typical", "tracker.use=both", f"tracker.rate_hz={a.rate_hz}"], a.seconds)
+    base = mapper_latencies(["scene.clutter=none", *a.set], a.seconds)
+    trk = mapper_latencies(
+        ["scene.clutter=typical", "tracker.use=both", f"tracker.rate_hz={a.rate_hz}", *a.set], a.seconds
+    )
     out = {
         "camera_only": base,
         "camera_and_tracker": trk,
