@@ -2,9 +2,24 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 from pathlib import Path
+
+
+@functools.cache
+def _umask() -> int:
+    """The process umask, read without changing it where the OS allows (os.umask sets it to read it)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, *, prefix: str | None = None, suffix: str = ".tmp") -> Path:
@@ -19,6 +34,8 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, prefix: str | None = No
         prefix=f"{'.' if prefix is None else prefix}{path.name}.", suffix=suffix, dir=path.parent
     )
     try:
+        # mkstemp creates 0600; the result should carry the mode a plain open() would give it.
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
