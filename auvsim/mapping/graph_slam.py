@@ -25,6 +25,15 @@ The graph (all variables `gtsam.Point2` in the PRIOR's cable frame, metres, (alo
   pretending to carry an independent one, which would average out a drift common to them.
   ``Posterior.normal_mean_m`` is the cable where the vehicle's navigation will find it (world
   estimate shifted by the estimated current navigation error); ``world_mean_m`` is the survey frame.
+- ``u0`` (with ``nav_bias_states``, off by default): the vehicle's constant heading bias [rad] and DVL scale
+  error, prior sigmas from the drift split (``nav_heading_share``). The pose chain starts at the earliest
+  navigation estimate seen (the anchor, with its covariance as prior) and joins consecutive poses by
+  ``e_k - e_{k-1} = A(dx_hat) u0 + w`` (`nav_bias.py`: a constant bias rotates and scales the dead-reckoned
+  track about the start) with a random-walk white part ``f sqrt(dD)``; the drift rate ``d0`` then stays at
+  its prior. The current error is carried forward by ``A(x_hat_now - x_hat_last) u0``
+  (`vehicle_position_enu`, and the vehicle-relative mean). The camera's relative vector also turns by the
+  bias (a few mm over a 1.7 m footprint at 3.5 mrad): left out. The bias is observable only against an
+  absolute reference at different places (the prior's shape): revisiting a place returns the same error.
 - observation factors ``c_i - v_k = r``: a detected point, relative to the pose's navigation
   estimate, moved along the local cable tangent to the station it corresponds to. A featureless
   cable tells nothing about where along itself a point is, so the noise is uninformative along
