@@ -286,7 +286,7 @@ class CableMapper:
         values.insert(b_key, np.zeros(2))
         self._bias_mode = self.cfg.nav_bias_states
         self._beta = np.zeros(2)  # estimated (heading bias [rad], DVL scale [-]); see nav_bias.py
-        self._beta_sigma = bias_prior_sigmas(self.cfg.nav_drift_frac, self.cfg.nav_heading_share)
+        self._beta_sigma: np.ndarray | None = bias_prior_sigmas(self.cfg.nav_drift_frac, self.cfg.nav_heading_share)
         if self._bias_mode != "off":
             # Key char u sorts between s and v: the delta-vector positions read below stay as they are.
             graph.add(
@@ -660,7 +660,7 @@ class CableMapper:
             u_key = _sym("u", 0)
             # Inserted at zero with relinearisation off: the estimate is the delta.
             self._beta = np.asarray(self.isam.getDelta().at(u_key), float).copy()
-            self._beta_sigma = np.sqrt(np.maximum(np.diag(self.isam.marginalCovariance(u_key)), 0.0))
+            self._beta_sigma = None  # its marginal is computed when read (`nav_bias`), not every update
         self._slope = np.gradient(self.mean_m, self.h_m)
         self._slope_gain = 1.0 + self._slope**2
         # Floor on an observed station's absolute sigma: what the vehicle's reported navigation then
@@ -755,6 +755,9 @@ class CableMapper:
 
         Sign as the vehicle model's: the AHRS reads heading + bias, the DVL (1 + scale) times the velocity.
         """
+        if self._beta_sigma is None:
+            cov = self.isam.marginalCovariance(_sym("u", 0))
+            self._beta_sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
         return self._beta.copy(), self._beta_sigma.copy()
 
     # ----------------------------------------------------------------------------------------
