@@ -256,3 +256,21 @@ def test_synthetic_stream_with_a_heading_bias_rotates_and_scales_the_track_about
     assert np.linalg.norm(frames[-1].nav_error_enu_m) > 0.5 * b * 55.0  # a real error, not zero
     seen = [f for f in frames if f.observation is not None]
     assert len(seen) > 0.5 * len(frames)
+
+
+def test_nav_error_tally_gives_end_rms_and_the_cable_normal_component():
+    from auvsim.mission.scoring import NavErrorTally
+
+    tally = NavErrorTally()
+    assert tally.results(0.0) == {}
+    truth = np.zeros(2)
+    tally.add(truth, np.array([3.0, 4.0]), np.array([0.0, 1.0]))
+    tally.add(truth, np.array([0.0, 2.0]), np.array([1.0, 0.0]))
+    r = tally.results(0.0)  # cable along east: the normal is north
+    assert r["nav_error_end_m"] == 2.0 and r["nav_error_mapper_end_m"] == 1.0
+    assert r["nav_error_rms_m"] == pytest.approx(np.sqrt((25.0 + 4.0) / 2))
+    assert r["nav_error_mapper_rms_m"] == pytest.approx(1.0)
+    assert r["nav_error_normal_end_m"] == 2.0 and r["nav_error_mapper_normal_end_m"] == 0.0
+    r90 = tally.results(np.pi / 2)  # cable along north: the normal is west
+    assert r90["nav_error_normal_end_m"] == pytest.approx(0.0, abs=1e-12)
+    assert r90["nav_error_mapper_normal_end_m"] == pytest.approx(1.0)
