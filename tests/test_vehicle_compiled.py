@@ -241,3 +241,34 @@ def test_compiled_terrain_lookup_matches_the_python_cache_across_many_tiles():
             h = fast.terrain_lookup(tc.slot_keys, tc.slot_tiles, sp, x, y, miss)
         assert h == pytest.approx(ref(x, y), abs=1e-12) and h == pytest.approx(float(seabed.height_m(x, y)), abs=0.01)
     assert loads > 16
+
+
+@pytest.mark.parametrize("opts", [{}, {"usbl_interval_s": 7.0, "start_sigma_m": 3.0}, {"start_altitude_m": 31.0}])
+def test_one_compiled_call_per_advance_is_bit_identical_to_the_per_tick_loop(opts):
+    # frame_loop steps MuJoCo from compiled code; nav ticks it cannot run (USBL fixes, new normal blocks,
+    # terrain tiles to load) come back to Python mid-advance. Every state must match the per-tick loop exactly.
+    runs = []
+    for one_call in (False, True):
+        sim = make_sim(tick="compiled", seed=4, terrain=Seabed(2).height_m, current_enu_mps=[0.05, -0.08, 0.0])
+        sim.frame_loop = one_call
+        alt = opts.get("start_altitude_m", 1.6)
+        sim.cfg.usbl_interval_s = opts.get("usbl_interval_s", 0.0)
+        sim.reset([0.0, 0.0, float(Seabed(2).height_m(0.0, 0.0)) + alt], 0.3)
+        rows = []
+        for k in range(60):  # 60 s: 600 nav ticks, so the 4096-normal block is refilled mid-advance
+            if k % 15 == 0:
+                sim.set_target(GuidanceTarget((0.0, 0.0), (30.0, 8.0 * (-1) ** (k // 15)), 0.5, 1.5))
+            sim.advance(1.0)
+            tr, nav = sim.truth(), sim.nav()
+            rows.append(
+                np.concatenate(
+                    [sim._qpos, sim._qvel, sim.data.xfrc_applied[sim.body_id], nav.position_enu_m,
+                     nav.position_cov_m2.ravel(), [nav.altitude_m, tr.altitude_m], sim.thrusters.thrust_n]
+                )
+            )  # fmt: skip
+        runs.append((np.array(rows), sim.usbl_fixes, sim.step_count, int(sim._fast.loop_out[0])))
+    (ref, fixes_ref, steps_ref, _), (got, fixes, steps, loop_step) = runs
+    assert np.ptp(ref[:, 0]) > 5.0 and steps == steps_ref == 6000
+    assert loop_step == steps  # the last advance ended inside frame_loop, not in the per-tick loop
+    assert fixes == fixes_ref == (8 if "usbl_interval_s" in opts else 0)
+    np.testing.assert_array_equal(got, ref)

@@ -15,10 +15,15 @@ so everything outside the advance sees the reference objects unchanged. The rand
 
 from __future__ import annotations
 
+import ctypes
 import math
+from pathlib import Path
 
+import mujoco
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from auvsim.geometry.angles import wrap_angle_scalar
 from auvsim.vehicle.hydro import CROSSFLOW_STRIPS
@@ -539,6 +544,69 @@ def nav_tick(qpos, qvel, cur_world, keys, tiles, normals, ni, sp, x, p, ea, ms, 
     return True
 
 
+@intrinsic
+def _call_mj_step(typingctx, fn_addr, model_addr, data_addr):
+    """C `mj_step(m, d)` through its address (an intrinsic, not a ctypes global, so the caller stays cacheable)."""
+    sig = types.void(types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fn = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [ptr, ptr]).as_pointer())
+        builder.call(fn, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+_MJ_STEP_ADDR: list[int] = []
+
+
+def mj_step_address() -> int:
+    """Address of `mj_step` in the libmujoco the Python bindings loaded (dlopen of a loaded file reuses it)."""
+    if not _MJ_STEP_ADDR:
+        libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*")) + sorted(
+            Path(mujoco.__file__).parent.glob("libmujoco*.dylib")
+        )
+        if not libs:
+            raise RuntimeError(f"vehicle.tick = compiled: no libmujoco next to {mujoco.__file__}")
+        lib = ctypes.CDLL(str(libs[0]))
+        _MJ_STEP_ADDR.append(int(ctypes.cast(lib.mj_step, ctypes.c_void_p).value))
+    return _MJ_STEP_ADDR[0]
+
+
+# `frame_loop` status: the advance finished / a nav tick at the returned step needs Python (USBL fix due, a new
+# block of normals, a terrain tile to load).
+LOOP_DONE, LOOP_NAV_PENDING = 0, 1
+
+
+@njit(cache=True)
+def frame_loop(
+    step_fn, model_addr, data_addr, s, end, kc, kn, dt, next_usbl_s, ni, n_normals,
+    z, st, cp, tp, hp, qpos, qvel, hold_s, xfrc, acc, keys, tiles, normals, sp, x, p, ea, ms, miss, out,
+):  # fmt: skip
+    """VehicleSim._advance_compiled's loop (control ticks, mj_step, nav ticks) in one call, MuJoCo stepped in C.
+
+    The same kernels in the same order as the per-tick loop, and `mj_step` one step at a time as the bindings'
+    `nstep` does. Returns at `end` (out = [step, ni, LOOP_DONE]) or after the physics of a nav tick that only
+    Python can run (out = [step, ni, LOOP_NAV_PENDING]; the caller runs that nav tick and calls again).
+    """
+    while s < end:
+        if s % kc == 0:
+            control_tick(z, st, cp, tp, hp, qpos, qvel, hold_s, xfrc, acc)
+        nxt = min((s // kc + 1) * kc, (s // kn + 1) * kn, end)
+        for _ in range(nxt - s):
+            _call_mj_step(step_fn, model_addr, data_addr)
+        s = nxt
+        if nxt % kn == 0:
+            if ni + NAV_NORMALS <= n_normals and s * dt < next_usbl_s:
+                if nav_tick(qpos, qvel, z[Z_CUR:], keys, tiles, normals, ni, sp, x, p, ea, ms, z, miss):
+                    ni += NAV_NORMALS
+                    continue
+            out[0], out[1], out[2] = s, ni, LOOP_NAV_PENDING
+            return
+    out[0], out[1], out[2] = s, ni, LOOP_DONE
+
+
 def pack_controller(controller, default_speed_mps: float, default_altitude_m: float) -> np.ndarray:
     g = controller.g
     cp = np.zeros(CP_LEN)
@@ -615,6 +683,7 @@ class FastTick:
         self.sp[S_HAS_TERRAIN] = float(tc.fn is not None)
         self.miss = np.zeros(2, np.int64)
         self.ms = np.zeros(MS_LEN)
+        self.loop_out = np.zeros(3, np.int64)  # frame_loop: step, normals index, status
 
     def load(self, sim) -> None:
         c, st = sim.controller, self.st

@@ -168,6 +168,9 @@ class VehicleSim:
         self.info: dict[str, object] = {}
         # The compiled tick (auvsim/vehicle/compiled.py) by default; "python" runs the reference model.
         self._fast = None
+        # With the compiled tick, each advance runs in one compiled call (`frame_loop`); False keeps the per-tick
+        # Python loop over the same kernels (the tests compare the two bit for bit).
+        self.frame_loop = True
         if vehicle_cfg.tick == "compiled":
             from auvsim.vehicle.compiled import FastTick
 
@@ -239,17 +242,17 @@ class VehicleSim:
                 self._nav_tick(q, self._qvel.tolist(), quat_to_mat(q[3], q[4], q[5], q[6]))
 
     def _advance_compiled(self, end: int) -> None:
-        from auvsim.vehicle.compiled import NAV_NORMALS, Z_CUR, control_tick, held_force, nav_tick
+        from auvsim.vehicle.compiled import Z_CUR, control_tick, held_force
 
-        kc, kn = self.k_ctrl, self.k_nav
-        model, data, fast = self.model, self.data, self._fast
-        z, st, cp, tp, hp, acc = fast.z, fast.st, fast.cp, fast.tp, fast.hp, fast.acc
-        qpos, qvel, xfrc, hold = self._qpos, self._qvel, self._xfrc, self.hold_s
-        sp, ea, ms, ekf, miss = fast.sp, fast.ea, fast.ms, self.ekf, fast.miss
-        terrain = self.terrain
-        keys, tiles = terrain.slot_keys, terrain.slot_tiles
+        z, fast = self._fast.z, self._fast
         z[Z_CUR : Z_CUR + 3] = self.current_enu_mps()
         vary = self.cfg.current_variation_mps > 0
+        if self.frame_loop and not vary and self.open_loop_wrench is None and self._nav_started:
+            self._advance_frame_loop(end)
+            return
+        kc, kn = self.k_ctrl, self.k_nav
+        model, data = self.model, self.data
+        qpos, qvel, xfrc, hold = self._qpos, self._qvel, self._xfrc, self.hold_s
         while self.step_count < end:
             s = self.step_count
             if s % kc == 0:
@@ -257,33 +260,68 @@ class VehicleSim:
                     self._current_step()
                     z[Z_CUR : Z_CUR + 3] = self.current_enu_mps()
                 if self.open_loop_wrench is not None:
-                    held_force(np.asarray(self.open_loop_wrench, float), qpos, qvel, z[Z_CUR:], hp, hold, xfrc, acc)
+                    held_force(
+                        np.asarray(self.open_loop_wrench, float), qpos, qvel, z[Z_CUR:], fast.hp, hold, xfrc, fast.acc
+                    )
                 else:
-                    control_tick(z, st, cp, tp, hp, qpos, qvel, hold, xfrc, acc)
+                    control_tick(z, fast.st, fast.cp, fast.tp, fast.hp, qpos, qvel, hold, xfrc, fast.acc)
             nxt = min((s // kc + 1) * kc, (s // kn + 1) * kn, end)
             mujoco.mj_step(model, data, nstep=nxt - s)
             self.step_count = nxt
             if nxt % kn == 0:
-                sen = self.sensors
-                i = sen._i
-                done = False
-                if i + NAV_NORMALS <= len(sen._buf) and self.t_s < self._next_usbl_s and self._nav_started:
-                    # The whole nav tick compiled: no USBL fix due and no new block of normals needed now.
-                    cur = z[Z_CUR:]
-                    done = nav_tick(qpos, qvel, cur, keys, tiles, sen.buf_array, i, sp, ekf.x, ekf.p, ea, ms, z, miss)
-                    if not done:  # the terrain tile under the DVL was not loaded yet
-                        terrain.load_slot(int(miss[0]), int(miss[1]))
-                        done = nav_tick(
-                            qpos, qvel, cur, keys, tiles, sen.buf_array, i, sp, ekf.x, ekf.p, ea, ms, z, miss
-                        )
-                    if done:
-                        sen._i = i + NAV_NORMALS
-                if not done:
-                    self._meas = fast.meas()
-                    q = self._qpos.tolist()
-                    self._nav_tick(q, self._qvel.tolist(), quat_to_mat(q[3], q[4], q[5], q[6]), compiled=True)
-                    fast.ms[:] = (*self._meas["rpy"], self._meas["depth_m"], self._meas["altitude_m"],
-                                  *self._meas["vel_body"], *self._meas["rates"])  # fmt: skip
+                self._nav_compiled()
+
+    def _advance_frame_loop(self, end: int) -> None:
+        """The whole advance in compiled code (`frame_loop`), back in Python only for nav ticks it cannot run.
+
+        The per-tick loop above cost ~25 us of Python a control tick (calls, slicing, the bindings' mj_step
+        wrapper) against ~17 us of physics; this runs the same kernels in the same order with MuJoCo's C
+        `mj_step` called from the compiled loop, so the results are the same bit for bit.
+        """
+        from auvsim.vehicle.compiled import LOOP_DONE, frame_loop, mj_step_address
+
+        fast, sen, ekf, terrain = self._fast, self.sensors, self.ekf, self.terrain
+        fn, m_addr, d_addr = mj_step_address(), self.model._address, self.data._address
+        out = fast.loop_out
+        while True:
+            frame_loop(
+                fn, m_addr, d_addr, self.step_count, end, self.k_ctrl, self.k_nav, self.dt, self._next_usbl_s,
+                sen._i, len(sen._buf), fast.z, fast.st, fast.cp, fast.tp, fast.hp, self._qpos, self._qvel,
+                self.hold_s, self._xfrc, fast.acc, terrain.slot_keys, terrain.slot_tiles, sen.buf_array, fast.sp,
+                ekf.x, ekf.p, fast.ea, fast.ms, fast.miss, out,
+            )  # fmt: skip
+            self.step_count, sen._i = int(out[0]), int(out[1])
+            if out[2] == LOOP_DONE:
+                return
+            self._nav_compiled()
+
+    def _nav_compiled(self) -> None:
+        """One nav tick of the compiled tick: the kernel when it can, else the Python sensors and USBL fix."""
+        from auvsim.vehicle.compiled import NAV_NORMALS, Z_CUR, nav_tick
+
+        fast, sen, ekf, terrain = self._fast, self.sensors, self.ekf, self.terrain
+        qpos, qvel, z, miss = self._qpos, self._qvel, fast.z, fast.miss
+        i = sen._i
+        done = False
+        if i + NAV_NORMALS <= len(sen._buf) and self.t_s < self._next_usbl_s and self._nav_started:
+            # The whole nav tick compiled: no USBL fix due and no new block of normals needed now.
+            keys, tiles, cur = terrain.slot_keys, terrain.slot_tiles, z[Z_CUR:]
+            done = nav_tick(
+                qpos, qvel, cur, keys, tiles, sen.buf_array, i, fast.sp, ekf.x, ekf.p, fast.ea, fast.ms, z, miss
+            )
+            if not done:  # the terrain tile under the DVL was not loaded yet
+                terrain.load_slot(int(miss[0]), int(miss[1]))
+                done = nav_tick(
+                    qpos, qvel, cur, keys, tiles, sen.buf_array, i, fast.sp, ekf.x, ekf.p, fast.ea, fast.ms, z, miss
+                )
+            if done:
+                sen._i = i + NAV_NORMALS
+        if not done:
+            self._meas = fast.meas()
+            q = self._qpos.tolist()
+            self._nav_tick(q, self._qvel.tolist(), quat_to_mat(q[3], q[4], q[5], q[6]), compiled=True)
+            fast.ms[:] = (*self._meas["rpy"], self._meas["depth_m"], self._meas["altitude_m"],
+                          *self._meas["vel_body"], *self._meas["rates"])  # fmt: skip
 
     def truth(self) -> TruthState:
         """Ground truth (simulator, renderer and metrics only)."""

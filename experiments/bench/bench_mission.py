@@ -25,16 +25,22 @@ from auvsim.config import load_config
 from auvsim.mission import Mission
 
 
-def bare_step_rtf(model: mujoco.MjModel, steps: int) -> tuple[float, float]:
-    """(wall, CPU) real-time factor of plain mj_step on `model` (no hydrodynamics, no Python per step)."""
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    mujoco.mj_step(model, data, nstep=min(steps, 1000))  # warm the caches
-    t0, c0 = time.perf_counter(), time.process_time()
-    mujoco.mj_step(model, data, nstep=steps)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+def bare_step_rtf(model: mujoco.MjModel, steps: int, repeats: int = 1) -> tuple[float, float]:
+    """(wall, CPU) real-time factor of plain mj_step on `model` (no hydrodynamics, no Python per step).
+
+    With `repeats` > 1 the fastest of that many runs (a stricter baseline on a shared machine).
+    """
+    best_wall = best_cpu = float("inf")
+    for _ in range(repeats):
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        mujoco.mj_step(model, data, nstep=min(steps, 1000))  # warm the caches
+        t0, c0 = time.perf_counter(), time.process_time()
+        mujoco.mj_step(model, data, nstep=steps)
+        best_wall = min(best_wall, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
     sim_s = steps * model.opt.timestep
-    return sim_s / wall, sim_s / max(cpu, 1e-9)
+    return sim_s / best_wall, sim_s / max(best_cpu, 1e-9)
 
 
 def run_oracle(path: int, tick: str, profile: int = 0) -> dict:
@@ -60,6 +66,7 @@ def run_oracle(path: int, tick: str, profile: int = 0) -> dict:
         "rtf_cpu": res["mission_time_s"] / max(cpu, 1e-9),
         "observation_efficiency": res["observation_efficiency"],
         "end_status": res["end_status"],
+        "physics_steps": mission.vehicle.step_count,
         "physics_geoms": mission.phys_model.ngeom,
         "render_geoms": mission.scene.model.ngeom,
         "_models": (mission.phys_model, mission.scene.model),
@@ -79,9 +86,11 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = ap.parse_args()
 
-    # The compiled tick loads from numba's cache (or compiles once) outside the timed run.
-    warm = load_config(None, [f"route.path={args.path}", "run.time_limit_s=2"])
-    Mission(warm).run()
+    # Every numba kernel (vehicle tick, frame loop, mapper envelope, ...) loads from numba's cache or compiles
+    # (~20 s after a code change) outside the timed runs: a whole untimed mission reaches them all. A 2 s
+    # warm-up left the mapper's kernels to compile inside the first timed run (0.11 instead of 0.24 in a
+    # fresh checkout).
+    Mission(load_config(None, [f"route.path={args.path}"])).run()
     runs = {tick: run_oracle(args.path, tick) for tick in ("compiled", "python")}
     phys, _ = runs["compiled"].pop("_models")
     runs["python"].pop("_models")
@@ -91,12 +100,16 @@ def main() -> None:
 
     cfg = load_config(None, [f"route.path={args.path}"])
     render = build_scene(route_from_config(cfg.route), cfg).model
-    bare_phys = bare_step_rtf(phys, 200_000)
+    # The same model object the mission stepped (its timestep and density set by VehicleSim) for the same number
+    # of physics steps as the compiled mission took; the fastest of three runs.
+    mission_steps = runs["compiled"]["physics_steps"]
+    bare_phys = bare_step_rtf(phys, mission_steps, repeats=3)
     bare_render = bare_step_rtf(render, 20_000)
     c = runs["compiled"]
     summary = {
         "path": args.path,
         "runs": runs,
+        "bare_physics_steps": mission_steps,
         "bare_physics_model_rtf_wall": bare_phys[0],
         "bare_physics_model_rtf_cpu": bare_phys[1],
         "bare_render_model_rtf_wall": bare_render[0],
@@ -132,7 +145,7 @@ def main() -> None:
             f"{r['build_s']:8.2f}  {100 * r['observation_efficiency']:9.1f} %  {r['end_status']}"
         )
     print(
-        f"  bare mj_step, physics model: {bare_phys[0]:.0f}x wall, {bare_phys[1]:.0f}x CPU; "
+        f"  bare mj_step, physics model ({mission_steps} steps, best of 3): {bare_phys[0]:.0f}x wall, {bare_phys[1]:.0f}x CPU; "
         f"whole scene with clutter ({render.ngeom} geoms, what missions stepped before): {bare_render[0]:.0f}x wall, "
         f"{bare_render[1]:.0f}x CPU"
     )
