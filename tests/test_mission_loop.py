@@ -329,3 +329,31 @@ def test_rendered_mission_draws_only_the_cable_chunks_near_the_camera():
     half = 0.5 * float(np.max(scene.chunk_arc_m[:, 1] - scene.chunk_arc_m[:, 0]))
     dist = np.linalg.norm(scene._chunk_centres_xy - cam[:2], axis=1)
     np.testing.assert_array_equal(shown, dist <= radius + half)
+
+
+class _Everywhere:
+    """Stand-in OccupiedCells that never rules a box out: the k-d tree query runs every frame."""
+
+    def may_hold(self, *box):
+        return True
+
+
+def test_the_fast_paths_fly_the_reference_mission_exactly(short_route):
+    """One compiled call per advance and the empty-box tests give the per-tick, query-every-frame mission."""
+    import dataclasses
+
+    from auvsim.mission import Mission
+
+    cfg = _cfg(short_route, **{"run.time_limit_s": 300})
+    fast = Mission(cfg)
+    res_fast = fast.run()
+    ref = Mission(_cfg(short_route, **{"run.time_limit_s": 300}))
+    ref.vehicle.frame_loop = False
+    ref._cable_cells = ref.detector._cells = _Everywhere()
+    res_ref = ref.run()
+    assert res_ref["n_observations"] > 5 and res_ref["n_frames_cable_in_view"] < len(ref.log.trajectory)
+    assert _strip_wall(res_fast) == _strip_wall(res_ref)
+    assert [dataclasses.astuple(r) for r in fast.log.trajectory] == [dataclasses.astuple(r) for r in ref.log.trajectory]
+    assert fast.log.snapshots.jsonl() == ref.log.snapshots.jsonl()
+    assert fast.vehicle._fast.loop_out[0] == fast.vehicle.step_count  # the fast mission ran frame_loop
+    assert ref.vehicle._fast.loop_out[0] == 0  # the reference never did

@@ -177,6 +177,9 @@ class _AllSamples:
     def query_ball_point(self, centre, radius):
         return list(range(self.n))
 
+    def may_hold(self, *box):  # and the OccupiedCells that never rules a box out
+        return True
+
 
 def test_oracle_visible_length_matches_a_full_scan():
     cfg = load_config(None, [])
@@ -186,8 +189,10 @@ def test_oracle_visible_length_matches_a_full_scan():
     rng = np.random.default_rng(0)
     xy = route.points_enu_m[:, :2]
     hits = 0
-    for _ in range(60):
-        c = xy[rng.integers(len(xy))] + rng.normal(0.0, 0.8, 2)
+    misses = 0
+    for k in range(120):
+        # Half the poses near the cable, half up to 10 m away (where the cells rule the tree query out).
+        c = xy[rng.integers(len(xy))] + rng.normal(0.0, 0.8 if k % 2 else 5.0, 2)
         yaw = rng.uniform(-np.pi, np.pi)
         cz, sz = np.cos(yaw), np.sin(yaw)
         # Down-looking camera: x right, y up (forward along yaw), z backward (up in the world).
@@ -195,12 +200,13 @@ def test_oracle_visible_length_matches_a_full_scan():
         alt = rng.uniform(1.0, 3.0)
         pose = CameraPose(np.array([c[0], c[1], -775.0 + alt]), rot, alt)
         length, mids = det.visible_length_m(pose)
-        full._tree = _AllSamples(len(xy))
+        full._tree, full._cells = _AllSamples(len(xy)), _AllSamples(len(xy))
         want_len, want_mids = full.visible_length_m(pose)
         assert length == want_len
         np.testing.assert_array_equal(mids, want_mids)
         hits += length > 0
-    assert hits > 20
+        misses += not det._cells.may_hold(*(pose.position_enu_m[:2] - 0.5), *(pose.position_enu_m[:2] + 0.5))
+    assert hits > 20 and misses > 10
 
 
 def test_the_perfect_detector_reports_full_confidence():

@@ -47,3 +47,14 @@ def test_pixel_error_covariance_scales_with_altitude():
     # Heading east: east runs along image v (fy), north along image u (fx).
     assert math.sqrt(c1[0, 0]) == pytest.approx(2.0 / INTR.fy, rel=1e-3)
     assert math.sqrt(c1[1, 1]) == pytest.approx(2.0 / INTR.fx, rel=1e-3)
+
+
+def test_footprint_is_the_image_corners_on_the_seabed_and_kept_per_intrinsics():
+    p = pose((0.05, -0.08, 1.2))
+    quad = footprint_quad(p, INTR)
+    np.testing.assert_array_equal(quad, pixel_to_seafloor(INTR.corners_px(), p, INTR)[:, :2])
+    assert footprint_quad(p, INTR) is quad and not quad.flags.writeable
+    half = INTR.scaled(0.5)  # other intrinsics on the same pose: its own footprint, not the kept one
+    np.testing.assert_array_equal(footprint_quad(p, half), pixel_to_seafloor(half.corners_px(), p, half)[:, :2])
+    wide = Intrinsics.from_config(CameraConfig(fovx_deg=80.0))
+    assert np.ptp(footprint_quad(p, wide)[:, 0]) > np.ptp(quad[:, 0]) + 0.1

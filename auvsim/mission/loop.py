@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 from auvsim.atomic import atomic_write_text
 from auvsim.config import Config, to_toml
 from auvsim.errors import ConfigError
+from auvsim.geometry.point_grid import OccupiedCells
 from auvsim.mission.log import (
     OBSERVATION_COLUMNS,
     TRAJECTORY_COLUMNS,
@@ -121,6 +122,7 @@ class Mission(MissionScoring):
         self._exposed = self.route.exposed_intervals_m
         self._spacing_m = self.route.spacing_m
         self._cable_tree = cKDTree(self._cable_xy)
+        self._cable_cells = OccupiedCells(self._cable_xy)  # most frames see no cable: skips their tree query
         self._fresh_data = True
         self.reset()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -31,6 +32,12 @@ class MissionScoring:
         from auvsim.perception import footprint_quad
 
         quad = footprint_quad(truth_pose, self.intrinsics)
+        (x0, y0), (x1, y1), (x2, y2), (x3, y3) = quad.tolist()
+        cx, cy = 0.25 * (x0 + x1 + x2 + x3), 0.25 * (y0 + y1 + y2 + y3)
+        # A box around the query ball below (1 mm wider than its float radius): no sample in it, no query.
+        r = max(math.dist((cx, cy), p) for p in ((x0, y0), (x1, y1), (x2, y2), (x3, y3))) + self._spacing_m + 1e-3
+        if not self._cable_cells.may_hold(cx - r, cy - r, cx + r, cy + r):
+            return np.zeros((0, 2))
         centre = quad.mean(axis=0)
         radius = float(np.max(np.linalg.norm(quad - centre, axis=1))) + self._spacing_m
         idx = np.sort(np.asarray(self._cable_tree.query_ball_point(centre, radius), dtype=int))

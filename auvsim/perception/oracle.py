@@ -9,6 +9,7 @@ from auvsim.camera.intrinsics import Intrinsics
 from auvsim.camera.labels import ExposureFn, visible_cable
 from auvsim.camera.render import CameraFrame, CameraPose
 from auvsim.config import DetectorConfig
+from auvsim.geometry.point_grid import OccupiedCells
 from auvsim.perception.projection import footprint_quad, pixel_cov_to_seafloor, pixel_to_seafloor, seafloor_to_pixel
 from auvsim.routes import Route
 from auvsim.types import CableObservation, Detection, NavEstimate
@@ -36,13 +37,21 @@ class OracleDetector:
         self._spacing_m = route.spacing_m
         # Samples near the footprint come from a k-d tree: a scan of every sample per frame grows with the route.
         self._tree = cKDTree(self._xyz[:, :2])
+        # Most frames see no visible cable: the cells of the visible samples rule that out before the tree query.
+        self._cells = OccupiedCells(self._xyz[self._visible, :2])
 
     def visible_length_m(self, pose: CameraPose) -> tuple[float, np.ndarray]:
         """Exact length of visible cable inside the footprint (segments clipped to it) and the clipped midpoints."""
         quad = footprint_quad(pose, self.intr)
         if _signed_area(quad) < 0:
             quad = quad[::-1]
-        lo, hi = quad.min(axis=0) - self._spacing_m, quad.max(axis=0) + self._spacing_m
+        (x0, y0), (x1, y1), (x2, y2), (x3, y3) = quad.tolist()
+        sp = self._spacing_m
+        lo_x, lo_y = min(x0, x1, x2, x3) - sp, min(y0, y1, y2, y3) - sp
+        hi_x, hi_y = max(x0, x1, x2, x3) + sp, max(y0, y1, y2, y3) + sp
+        if not self._cells.may_hold(lo_x, lo_y, hi_x, hi_y):
+            return 0.0, np.zeros((0, 2))  # no visible sample in the box: the query below would find none
+        lo, hi = np.array([lo_x, lo_y]), np.array([hi_x, hi_y])
         xy = self._xyz[:, :2]
         cand = np.asarray(self._tree.query_ball_point(0.5 * (lo + hi), 0.5 * float(np.hypot(*(hi - lo))) * 1.001), int)
         cand = np.sort(cand[np.all((xy[cand] >= lo) & (xy[cand] <= hi), axis=1) & self._visible[cand]])
@@ -93,5 +102,6 @@ class OracleDetector:
 
 
 def _signed_area(quad: np.ndarray) -> float:
-    x, y = quad[:, 0], quad[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    """Shoelace area of a (4, 2) quad: positive counter-clockwise (only its sign is used)."""
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = quad.tolist()
+    return 0.5 * ((x0 * y1 + x1 * y2 + x2 * y3 + x3 * y0) - (y0 * x1 + y1 * x2 + y2 * x3 + y3 * x0))

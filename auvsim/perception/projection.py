@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from auvsim.camera.intrinsics import Intrinsics
@@ -14,10 +16,21 @@ _MIN_DOWN_COMPONENT = 1e-3
 
 def pixel_to_seafloor(uv_px: np.ndarray, pose: CameraPose, intr: Intrinsics) -> np.ndarray:
     """(N, 2) pixels -> (N, 3) ENU points on the flat seabed `pose.altitude_m` below the camera."""
-    rays_w = intr.rays_cam(uv_px) @ pose.R_world_cam.T
+    return _rays_to_seafloor(intr.rays_cam(uv_px), pose)
+
+
+def _rays_to_seafloor(rays_cam: np.ndarray, pose: CameraPose) -> np.ndarray:
+    rays_w = rays_cam @ pose.R_world_cam.T
     down = np.maximum(-rays_w[:, 2], _MIN_DOWN_COMPONENT)
     t = pose.altitude_m / down
     return pose.position_enu_m[None, :] + t[:, None] * rays_w
+
+
+@functools.lru_cache(maxsize=16)
+def _corner_rays_cam(intr: Intrinsics) -> np.ndarray:
+    rays = intr.rays_cam(intr.corners_px())
+    rays.flags.writeable = False
+    return rays
 
 
 def seafloor_to_pixel(points_enu_m: np.ndarray, pose: CameraPose, intr: Intrinsics) -> np.ndarray:
@@ -31,8 +44,18 @@ def seafloor_to_pixel(points_enu_m: np.ndarray, pose: CameraPose, intr: Intrinsi
 
 
 def footprint_quad(pose: CameraPose, intr: Intrinsics) -> np.ndarray:
-    """(4, 2) ENU corners of the image on a flat seabed at the pose's altitude (TL, TR, BR, BL)."""
-    return pixel_to_seafloor(intr.corners_px(), pose, intr)[:, :2]
+    """(4, 2) ENU corners of the image on a flat seabed at the pose's altitude (TL, TR, BR, BL), read-only.
+
+    Kept on the pose for its intrinsics: a mission frame asks for the true footprint twice (scoring and the
+    oracle detector), and a pose is a value (its arrays are never changed after it is made).
+    """
+    memo = pose.__dict__.get("_footprint_quad")
+    if memo is not None and (memo[0] is intr or memo[0] == intr):
+        return memo[1]
+    quad = _rays_to_seafloor(_corner_rays_cam(intr), pose)[:, :2]
+    quad.flags.writeable = False
+    object.__setattr__(pose, "_footprint_quad", (intr, quad))  # a frozen dataclass: set past its __setattr__
+    return quad
 
 
 def seafloor_jacobian(uv_px: np.ndarray, pose: CameraPose, intr: Intrinsics, step_px: float = 0.5) -> np.ndarray:
