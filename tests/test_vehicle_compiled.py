@@ -272,3 +272,8 @@ def test_one_compiled_call_per_advance_is_bit_identical_to_the_per_tick_loop(opt
     assert loop_step == steps  # the last advance ended inside frame_loop, not in the per-tick loop
     assert fixes == fixes_ref == (8 if "usbl_interval_s" in opts else 0)
     np.testing.assert_array_equal(got, ref)
+
+
+def test_the_compiled_tick_steps_mujoco_from_compiled_code_by_default():
+    assert make_sim(tick="compiled").frame_loop and not make_sim(tick="python").frame_loop
+    assert fast.mj_step_address() == fast.mj_step_address() > 0

@@ -558,19 +558,26 @@ def _call_mj_step(typingctx, fn_addr, model_addr, data_addr):
     return sig, codegen
 
 
-_MJ_STEP_ADDR: list[int] = []
+_MJ_STEP_ADDR: list[int | None] = []
 
 
-def mj_step_address() -> int:
-    """Address of `mj_step` in the libmujoco the Python bindings loaded (dlopen of a loaded file reuses it)."""
+def mj_step_address() -> int | None:
+    """Address of `mj_step` in the libmujoco the Python bindings loaded (dlopen of a loaded file reuses it).
+
+    None where it cannot be found (a build of the bindings without the shared library beside them): the
+    per-tick loop runs then. A MuJoCo error inside this `mj_step` (mju_error: never seen for a free body, it
+    means a corrupt model) aborts the process instead of raising mujoco.FatalError as the bindings' call does.
+    """
     if not _MJ_STEP_ADDR:
-        libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*")) + sorted(
-            Path(mujoco.__file__).parent.glob("libmujoco*.dylib")
-        )
-        if not libs:
-            raise RuntimeError(f"vehicle.tick = compiled: no libmujoco next to {mujoco.__file__}")
-        lib = ctypes.CDLL(str(libs[0]))
-        _MJ_STEP_ADDR.append(int(ctypes.cast(lib.mj_step, ctypes.c_void_p).value))
+        here = Path(mujoco.__file__).parent
+        libs = sorted(here.glob("libmujoco.so*")) + sorted(here.glob("libmujoco*.dylib"))
+        addr = None
+        if libs:
+            try:
+                addr = int(ctypes.cast(ctypes.CDLL(str(libs[0])).mj_step, ctypes.c_void_p).value)
+            except (OSError, AttributeError):
+                addr = None
+        _MJ_STEP_ADDR.append(addr)
     return _MJ_STEP_ADDR[0]
 
 

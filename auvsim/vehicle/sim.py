@@ -170,10 +170,12 @@ class VehicleSim:
         self._fast = None
         # With the compiled tick, each advance runs in one compiled call (`frame_loop`); False keeps the per-tick
         # Python loop over the same kernels (the tests compare the two bit for bit).
-        self.frame_loop = True
+        self.frame_loop = False
         if vehicle_cfg.tick == "compiled":
-            from auvsim.vehicle.compiled import FastTick
+            from auvsim.vehicle.compiled import FastTick, mj_step_address
 
+            # The bindings' raw model/data pointers and the C mj_step (else the per-tick loop runs).
+            self.frame_loop = hasattr(model, "_address") and hasattr(data, "_address") and bool(mj_step_address())
             self._fast = FastTick(self)
             self._xfrc = data.xfrc_applied[self.body_id]
         self.reset(np.array(data.qpos[self.qa : self.qa + 3]), 0.0)
