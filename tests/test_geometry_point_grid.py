@@ -15,6 +15,7 @@ def test_a_box_ruled_out_never_holds_a_point_and_most_empty_boxes_are_ruled_out(
     t = np.linspace(0.0, 200.0, 2001)
     xy = np.column_stack([t - 50.0, 8.0 * np.sin(t / 15.0)])  # a winding cable at 0.1 m spacing
     cells = OccupiedCells(xy, cell_m=2.0)
+    occupied = np.unique(np.floor(xy / 2.0).astype(int), axis=0)
     ruled_out = empty = 0
     for _ in range(3000):
         c = rng.uniform([-60.0, -20.0], [160.0, 20.0])
@@ -23,6 +24,9 @@ def test_a_box_ruled_out_never_holds_a_point_and_most_empty_boxes_are_ruled_out(
         holds = _holds(xy, *box)
         kept = cells.may_hold(*box)
         assert kept or not holds
+        # Kept exactly when an occupied cell overlaps the box: no wider scan than the box's own cells.
+        lo, hi = np.floor(np.array(box[:2]) / 2.0), np.floor(np.array(box[2:]) / 2.0)
+        assert kept == bool(np.any(np.all((occupied >= lo) & (occupied <= hi), axis=1)))
         empty += not holds
         ruled_out += not kept
     assert empty > 1000 and ruled_out > 0.6 * empty

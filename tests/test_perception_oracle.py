@@ -246,3 +246,14 @@ def test_direction_of_a_bent_cable_is_its_chord_across_the_footprint():
     chord = obs.points_enu_m[-1] - obs.points_enu_m[0]
     np.testing.assert_allclose(obs.direction_enu, chord / np.linalg.norm(chord), atol=1e-9)
     assert 0.1 < obs.direction_enu[0] < 0.7  # neither the first leg (0.71) nor the second (0)
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (3.0e5, -4.0e5)])
+def test_signed_area_is_the_shoelace_area_either_winding(offset):
+    from auvsim.perception.oracle import _signed_area
+
+    quad = np.array([[0.0, 0.0], [3.0, 0.5], [2.5, 2.0], [-0.5, 1.5]]) + offset  # counter-clockwise
+    d1, d2 = quad[2] - quad[0], quad[3] - quad[1]
+    area = 0.5 * abs(d1[0] * d2[1] - d1[1] * d2[0])  # half the cross product of the diagonals
+    assert _signed_area(quad) == pytest.approx(area, rel=1e-6)
+    assert _signed_area(quad[::-1]) == pytest.approx(-area, rel=1e-6)
