@@ -148,13 +148,16 @@ def test_visible_fraction_falls_across_a_transition_zone(scenes, seg_renderers):
 
 
 def test_exposed_cable_bottom_sits_on_the_rendered_terrain(scenes):
-    """Rays on the compiled model: cable top minus terrain equals one diameter where exposed."""
+    """Rays on the compiled model: cable top minus terrain equals one diameter where exposed (off scour pits)."""
     s = scenes[3]
     m, d = s.model, s.data
     diameter = load_config().scene.cable_diameter_m
-    ex = s.profile.exposure == 1.0
+    xy = s.profile.centre_enu_m[:, :2]
+    pit = s.terrain.base_height_m(xy[:, 0], xy[:, 1]) - s.terrain_height_m(xy[:, 0], xy[:, 1])
+    ex = (s.profile.exposure == 1.0) & (pit < 1e-9)
     idx = np.flatnonzero(ex)[:: max(1, ex.sum() // 150)]
-    terrain_id = m.geom(s.terrain_geom).id
+    s.cull_clutter(xy[0], np.inf)  # every relief tile drawn, as near the camera
+    terrain_ids = s.terrain_geom_ids
     geomid = np.zeros(1, np.int32)
     down = np.array([0.0, 0.0, -1.0])
     gaps, model_err = [], []
@@ -165,11 +168,12 @@ def test_exposed_cable_bottom_sits_on_the_rendered_terrain(scenes):
         # Terrain alone: hide the cable (group 5) for the first ray.
         m.geom_group[s.cable_geom_ids] = 5
         dist_t = mujoco.mj_ray(m, d, top, down, np.array([1, 0, 0, 0, 0, 0], np.uint8), 1, -1, geomid)
-        assert geomid[0] == terrain_id
+        assert geomid[0] in terrain_ids
         m.geom_group[s.cable_geom_ids] = 0
-        m.geom_group[terrain_id] = 5
+        saved = m.geom_group[terrain_ids].copy()
+        m.geom_group[terrain_ids] = 5
         dist_c = mujoco.mj_ray(m, d, top, down, np.array([1, 0, 0, 0, 0, 0], np.uint8), 1, -1, geomid)
-        m.geom_group[terrain_id] = 0
+        m.geom_group[terrain_ids] = saved
         assert geomid[0] in s.cable_geom_ids
         model_err.append((top[2] - dist_t) - ground)
         gaps.append((top[2] - dist_c) - diameter - (top[2] - dist_t))

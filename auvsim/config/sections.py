@@ -175,6 +175,32 @@ class SceneConfig:
         0.6, lo=0.0, hi=10.0, doc="height of the scour berms beside exposed cable near a transition, in diameters"
     )
     scour_length_m: float = knob(1.5, lo=0.0, hi=20.0, doc="length of the scour channel on the exposed side")
+    scour_depth_diameters: float = knob(
+        0.6,
+        lo=0.0,
+        hi=5.0,
+        doc="depth of the scour pit under the exposed cable before a transition, in cable diameters; "
+        "the cable free-spans over it (0: no pit; 0.6: Sumer & Fredsoe 2002, equilibrium scour under a pipe in current)",
+    )
+    scour_width_m: float = knob(
+        0.3, lo=0.02, hi=5.0, doc="full width of the scour pit across the cable (cosine cross-section)"
+    )
+    relief_halfwidth_m: float = knob(
+        2.5,
+        lo=0.0,
+        hi=50.0,
+        doc="sand ripples as geometry within this distance of the cable (camera swath at 4 m altitude: 2.3 m); "
+        "0 = ripples in the texture only",
+    )
+    relief_spacing_m: float = knob(
+        0.1, lo=0.02, hi=1.0, doc="largest vertex spacing of the ripple / scour geometry (6 per 0.6 m ripple)"
+    )
+    relief_tile_m: float = knob(
+        4.0, lo=0.5, hi=100.0, doc="ripple / scour geometry is one geom per tile this wide, culled near the camera"
+    )
+    relief_max_triangles: int = knob(
+        4_000_000, lo=0, hi=50_000_000, doc="triangle budget of the ripple / scour geometry (build fails beyond)"
+    )
     cable_fouling: float = knob(
         -1.0, lo=-1.0, hi=1.0, doc="share of the cable surface under biofouling (1 = fully fouled); -1 = preset"
     )

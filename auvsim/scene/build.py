@@ -23,6 +23,7 @@ from auvsim.scene.cable import (
 from auvsim.scene.classes import CLASS_ID
 from auvsim.scene.clutter import Clutter, cached_clutter, resolve_densities
 from auvsim.scene.names import VEHICLE_PREFIX
+from auvsim.scene.relief import relief_tiles
 from auvsim.scene.terrain import (
     TerrainGrid,
     _periodic_noise,
@@ -35,6 +36,7 @@ from auvsim.scene.terrain import (
 SCENE_VERSION = "seafloor-v2"
 HIDDEN_GROUP = 5  # mjvOption shows groups 0-2 by default; Scene.cull moves far chunks here
 CABLE_GROUP = 0
+TERRAIN_GROUP = 0
 CLUTTER_GROUP = 1  # drawn by default; rays that ask for group 0 (terrain + cable) pass through it
 CABLE_TEXTURE_TILE_M = 2.0
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -59,6 +61,7 @@ class Scene:
     clutter_geom_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # (G,) clutter geoms
     mound_geom_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # mound geoms
     mound_chunk: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # cable chunk of each mound geom
+    relief: ReliefGeoms | None = None  # fine ripple / scour tiles near the cable and the coarse patches they replace
     clutter_margin_m: float = 1.0
     clutter_cache_hit: bool = False
     vehicle_body: str = VEHICLE_PREFIX + "auv"
@@ -93,6 +96,14 @@ class Scene:
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
         mujoco.mj_camlight(self.model, d)
+
+    @property
+    def terrain_geom_ids(self) -> np.ndarray:
+        """Every geom of the seabed surface: the terrain, its relief tiles and the coarse patches they swap with."""
+        ids = [np.array([self.model.geom(self.terrain_geom).id], np.int32)]
+        if self.relief is not None:
+            ids += [self.relief.fine_ids, self.relief.coarse_ids]
+        return np.concatenate(ids)
 
     def terrain_height_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """z of the terrain surface as rendered (ENU metres); outside the terrain the nearest edge."""
@@ -140,6 +151,8 @@ class Scene:
         it would cost most of the frame. `place_vehicle` calls this with 1.5 x altitude + margin; a
         mission calls it every frame; `radius_m` = inf shows everything.
         """
+        if self.relief is not None:
+            self.relief.cull(self.model, camera_xy_enu_m, radius_m)
         if self.clutter is None or not len(self.clutter_geom_ids):
             return 0
         dist = np.linalg.norm(self.clutter.geom_centre_xy - np.asarray(camera_xy_enu_m, float)[:2], axis=1)
@@ -182,6 +195,29 @@ class Scene:
         xml = out / "scene.xml"
         atomic_write_text(xml, spec.to_xml())
         return xml
+
+
+@dataclass
+class ReliefGeoms:
+    """Geom ids of the relief tiles: each tile's fine geoms show near the camera, its coarse patch elsewhere.
+
+    Swapping (rather than drawing the fine tiles over the full coarse terrain) keeps one surface at every
+    point, the one `TerrainGrid.height_m` returns wherever the camera can see; far from the camera the
+    coarse patch stands in (the mean bed, without ripples or pits), so the terrain never has holes.
+    """
+
+    fine_ids: np.ndarray  # (G,) relief and scour geoms
+    fine_tile: np.ndarray  # (G,) tile of each
+    coarse_ids: np.ndarray  # (T,) coarse patch of each tile
+    centre_xy: np.ndarray  # (T, 2)
+    radius_m: np.ndarray  # (T,)
+
+    def cull(self, model: mujoco.MjModel, camera_xy_enu_m: np.ndarray, radius_m: float) -> int:
+        dist = np.linalg.norm(self.centre_xy - np.asarray(camera_xy_enu_m, float)[:2], axis=1)
+        near = dist <= radius_m + self.radius_m
+        model.geom_group[self.fine_ids] = np.where(near[self.fine_tile], TERRAIN_GROUP, HIDDEN_GROUP)
+        model.geom_group[self.coarse_ids] = np.where(near, HIDDEN_GROUP, TERRAIN_GROUP)
+        return int(near.sum())
 
 
 def _write_msh(path: Path, mesh: mujoco.MjsMesh) -> None:
@@ -236,7 +272,10 @@ def _add_visual_geom(spec: mujoco.MjSpec, name: str, meshname: str, material: st
     )
 
 
-def _add_terrain(spec: mujoco.MjSpec, terrain: TerrainGrid, route: Route, sc: SceneConfig) -> np.ndarray:
+def _add_terrain(
+    spec: mujoco.MjSpec, terrain: TerrainGrid, route: Route, sc: SceneConfig
+) -> tuple[np.ndarray, list[tuple[list[str], str, np.ndarray, float]]]:
+    """Sediment texture and terrain meshes; returns (texture, per relief tile (fine geoms, coarse patch, centre, radius))."""
     ripple = ripple_field(route.seabed)
     tile_m = sc.texture_ripple_periods * ripple.wavelength_m
     rng = np.random.default_rng([sc.seed, 0x5ED1])
@@ -252,9 +291,32 @@ def _add_terrain(spec: mujoco.MjSpec, terrain: TerrainGrid, route: Route, sc: Sc
     mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = "sediment"
     verts = terrain.vertices_enu_m()
     texcoords = ripple_texcoords(verts[:, :2], ripple, tile_m)
-    _add_visual_mesh(spec, "terrain", verts, terrain.normals_enu(), texcoords, terrain.faces())
-    _add_visual_geom(spec, "terrain", "terrain", "sediment", 0)
-    return img
+    normals, faces = terrain.normals_enu(), terrain.faces()
+    tiles = relief_tiles(terrain, sc.relief_tile_m)
+    keep = np.ones(len(faces), bool)
+    for t in tiles:
+        keep[t.coarse_faces] = False
+    _add_visual_mesh(spec, "terrain", verts, normals, texcoords, faces[keep])
+    _add_visual_geom(spec, "terrain", "terrain", "sediment", TERRAIN_GROUP)
+    names = []
+    for ti, t in enumerate(tiles):
+        fine = []
+        tc = ripple_texcoords(t.vertices[:, :2], ripple, tile_m)
+        for kind, f in (("relief", t.faces), ("scour", t.scour_faces)):
+            if len(f):
+                name = f"{kind}_{ti:04d}"
+                _add_visual_mesh(spec, name, t.vertices, t.normals, tc, f)
+                _add_visual_geom(spec, name, name, "sediment", TERRAIN_GROUP)
+                fine.append(name)
+        used = np.unique(faces[t.coarse_faces])
+        remap = np.full(len(verts), -1, np.int64)
+        remap[used] = np.arange(len(used))
+        coarse = f"terrain_base_{ti:04d}"
+        # The spec (and an exported MJCF) holds the fine tiles; a compiled scene swaps them by distance.
+        _add_visual_mesh(spec, coarse, verts[used], normals[used], texcoords[used], remap[faces[t.coarse_faces]])
+        _add_visual_geom(spec, coarse, coarse, "sediment", HIDDEN_GROUP)
+        names.append((fine, coarse, t.centre_xy, t.radius_m))
+    return img, names
 
 
 def cable_texture(sc: SceneConfig, fouling: float, rng: np.random.Generator) -> np.ndarray:
@@ -429,7 +491,7 @@ def build_scene(
     meshes, profile, hit = cached_cable_meshes(route, terrain, sc, sc.seed, cache_dir)
 
     spec = _new_spec(f"auvsim_{route.name}", cfg)
-    img = _add_terrain(spec, terrain, route, sc)
+    img, relief_names = _add_terrain(spec, terrain, route, sc)
     shallow = route.depth_m < sc.shallow_depth_m
     clutter_dir = None if cache_dir is None else Path(cache_dir) / "clutter"
     if clutter:
@@ -471,6 +533,9 @@ def build_scene(
     geom_class[model.geom_bodyid != 0] = CLASS_ID["vehicle"]
     geom_class[ids] = CLASS_ID["cable"]
     geom_class[mound_ids] = CLASS_ID["sediment_mound"]
+    relief = _relief_geoms(model, relief_names)
+    scour = [model.geom(n).id for fine, *_ in relief_names for n in fine if n.startswith("scour_")]
+    geom_class[np.asarray(scour, np.int32)] = CLASS_ID["sediment_mound"]
     if clut is not None:
         geom_class[clutter_ids] = clut.geom_class
     scene = Scene(
@@ -493,12 +558,26 @@ def build_scene(
         clutter_cache_hit=clutter_hit,
         physics_model=physics_model,
         physics_data=physics_data,
+        relief=relief,
     )
     # Start with the clutter near the start pose only (drawing all of it is the slow path).
     scene.cull_clutter(start_xy, scene.clutter_radius_m(cfg.vehicle.altitude_m))
     mujoco.mj_forward(model, data)
     mujoco.mj_forward(physics_model, physics_data)
     return scene
+
+
+def _relief_geoms(model: mujoco.MjModel, names: list[tuple[list[str], str, np.ndarray, float]]) -> ReliefGeoms | None:
+    if not names:
+        return None
+    fine = [(model.geom(n).id, ti) for ti, (fs, *_) in enumerate(names) for n in fs]
+    return ReliefGeoms(
+        fine_ids=np.array([g for g, _ in fine], np.int32),
+        fine_tile=np.array([t for _, t in fine], np.int32),
+        coarse_ids=np.array([model.geom(c).id for _, c, *_ in names], np.int32),
+        centre_xy=np.array([c for *_, c, _ in names]).reshape(-1, 2),
+        radius_m=np.array([r for *_, r in names], float),
+    )
 
 
 def _geom_ids(model: mujoco.MjModel, names: list[str]) -> np.ndarray:

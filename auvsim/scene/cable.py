@@ -31,7 +31,7 @@ class CableProfile:
 
     arc_m: np.ndarray  # (N,)
     centre_enu_m: np.ndarray  # (N, 3) tube axis
-    surface_z_m: np.ndarray  # (N,) rendered terrain z under the axis
+    surface_z_m: np.ndarray  # (N,) coarse bed z under the axis (the rendered bed, except over a scour pit)
     exposure: np.ndarray  # (N,) visible fraction of the section height: 1 exposed, 0 under the sediment
     mound_m: np.ndarray | None = None  # (N,) sediment mound height over the flat terrain on the axis
     berm_m: np.ndarray | None = None  # (N,) scour berm height beside the axis (exposed side of transitions)
@@ -69,7 +69,8 @@ def mound_profile(route: Route, cfg: SceneConfig, arc_m: np.ndarray) -> tuple[np
     The mound rises across each transition zone, as the ramp of the buried share does, to
     `mound_height_diameters` cable diameters where the cable is fully under, and flattens over one
     transition length further in (sediment heaped where the cable enters the seabed, then settled).
-    Scour berms flank the exposed cable for `scour_length_m` before each transition, highest next to it.
+    Scour berms flank the exposed cable for `scour_length_m` before each transition, highest next to it
+    (the scour pit between them is terrain relief: scene/relief.py).
     """
     u = burial_distance_m(route, arc_m)
     t = cfg.transition_length_m
@@ -121,7 +122,8 @@ def cable_profile(route: Route, terrain: TerrainGrid, cfg: SceneConfig, seed: in
     rng = np.random.default_rng([seed, 0xCAB7E])
     xy = route.points_enu_m[:, :2]
     arc = route.arc_m
-    surf = terrain.height_m(xy[:, 0], xy[:, 1])
+    # The coarse bed, not the relief: ripples keep clear of the cable, and over a scour pit it free-spans.
+    surf = terrain.base_height_m(xy[:, 0], xy[:, 1])
     exposure, sink = burial_profile(route, cfg, rng, arc)
     mound, berm = mound_profile(route, cfg, arc)
     r = 0.5 * cfg.cable_diameter_m
@@ -235,7 +237,9 @@ def mound_meshes(
     g_m = np.exp(-0.5 * (x_m / sig) ** 2)
     r = 0.5 * cfg.cable_diameter_m
     bw = 0.5 * w
-    x_b = r + 0.01 + np.array([0.0, 0.5 * bw, bw])
+    # Berms are the pit's spoil: they stand outside its rim (the pit itself is terrain relief, scene/relief.py).
+    pit_half = 0.5 * cfg.scour_width_m if cfg.scour_depth_diameters > 0 else 0.0
+    x_b = max(r + 0.01, pit_half) + np.array([0.0, 0.5 * bw, bw])
     g_b = np.array([0.0, 1.0, 0.0])
     xy = profile.centre_enu_m[:, :2]
     tan = np.gradient(xy, axis=0)

@@ -22,7 +22,7 @@ SEG_CLASSES: tuple[SegClass, ...] = (
     SegClass(3, "linear_debris", True, "rope, chain, disused cable, pipe: hard negatives for a cable detector"),
     SegClass(4, "trawl_scar", True, "trawl-door scars and anchor drag marks (groove and berms)"),
     SegClass(5, "gravel_shell", True, "gravel and shell-hash patches"),
-    SegClass(6, "sediment_mound", False, "sediment mound and scour berms at cable burial transitions"),
+    SegClass(6, "sediment_mound", False, "sediment mound, scour berms and scour pit at cable burial transitions"),
     SegClass(7, "biota", True, "bacterial mats and encrusting fauna patches on the seabed"),
     SegClass(8, "vehicle", False, "the vehicle's own geoms"),
 )

@@ -477,7 +477,8 @@ def clutter_cache_key(route: Route, terrain: TerrainGrid, profile: CableProfile,
         if f.name.startswith(("clutter", "texture_ripple", "cable_diameter", "cable_fouling", "seed"))
     }
     h.update(json.dumps({"version": CLUTTER_VERSION, "shallow": shallow, **knobs}, sort_keys=True).encode())
-    for arr in (route.points_enu_m, terrain.z_m, profile.centre_enu_m):
+    relief = terrain.relief.z_m if terrain.relief is not None else np.zeros(0)  # clutter drapes on the relief
+    for arr in (route.points_enu_m, terrain.z_m, profile.centre_enu_m, relief):
         h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
     h.update(np.array([terrain.a0_m, terrain.n0_m, terrain.da_m, terrain.dn_m, *terrain.frame.origin_xy_m]).tobytes())
     h.update(np.array([terrain.frame.bearing_rad, route.seabed.ripple_wavelength_m, route.seabed.seed]).tobytes())

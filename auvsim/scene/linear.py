@@ -257,7 +257,9 @@ def add_ripples(b: _Builder) -> int:
     mean_area = np.pi * (r_lo**2 + r_lo * r_hi + r_hi**2) / 3.0  # E[pi r^2], r uniform
     xy = _candidates(rng, b.terrain, b.dens.ripple_cover * la * ln / mean_area)
     radius = rng.uniform(r_lo, r_hi, len(xy))
-    keep = b.cable_tree.query(xy)[0] > radius + b.cable_r + 0.05 if len(xy) else np.zeros(0, bool)
+    # Patches keep clear of the cable and of the band where the terrain itself carries the ripples (no doubling).
+    clear = max(b.cable_r + 0.05, b.sc.relief_halfwidth_m if b.terrain.relief is not None else 0.0)
+    keep = b.cable_tree.query(xy)[0] > radius + clear if len(xy) else np.zeros(0, bool)
     n = 0
     for (cx, cy), r in zip(xy[keep], radius[keep], strict=True):
         g = np.arange(-r, r + 1e-9, RIPPLE_SPACING_M)

@@ -1,8 +1,8 @@
-"""Seafloor terrain: a regular triangle-mesh grid of the seabed relief with a tileable rippled sediment texture."""
+"""Seafloor terrain: a regular triangle-mesh grid of the seabed relief, refined near the cable, and a sediment texture."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -10,6 +10,7 @@ import numpy as np
 from auvsim.cable_frame import CableFrame
 from auvsim.config import SceneConfig
 from auvsim.routes import Route
+from auvsim.scene.relief import Relief, build_relief
 from auvsim.seabed import Seabed
 
 SURFACE_EPS_M = 0.005  # draped strips (clutter, cable ends) float this far above the faceted terrain (no z-fighting)
@@ -21,7 +22,9 @@ class TerrainGrid:
 
     Vertex (i, j) sits at along = a0 + i * da, normal = n0 + j * dn; each cell is split into
     triangles (00, 10, 11) and (00, 11, 01). `height_m` interpolates exactly these triangles,
-    so it returns the surface the renderer draws, not the analytic seabed.
+    so it returns the surface the renderer draws, not the analytic seabed; where `relief` refines
+    a cell (ripples, scour pits near the cable) it interpolates the fine triangles instead.
+    `base_height_m` is the coarse bed alone: what the cable rests on and its burial is measured from.
     """
 
     frame: CableFrame
@@ -30,6 +33,7 @@ class TerrainGrid:
     da_m: float
     dn_m: float
     z_m: np.ndarray  # (na, nn) heights, ENU z
+    relief: Relief | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -68,7 +72,7 @@ class TerrainGrid:
         b = self.frame.bearing_rad
         return (*self.frame.origin_xy_m, float(np.cos(b)), float(np.sin(b)))
 
-    def _height_scalar(self, x: float, y: float) -> float:
+    def _height_scalar(self, x: float, y: float, fine: bool = True) -> float:
         ox, oy, c, s = self._scalar_consts
         px, py = x - ox, y - oy
         a, n = px * c + py * s, -px * s + py * c
@@ -78,16 +82,28 @@ class TerrainGrid:
         i, j = min(int(fa), na - 2), min(int(fn), nn - 2)
         u, v = fa - i, fn - j
         z = self.z_m
+        rel = self.relief
+        if fine and rel is not None and rel.cell_index[i, j] >= 0:
+            k = rel.k
+            fu, fv = u * k, v * k
+            p, q = min(int(fu), k - 1), min(int(fv), k - 1)
+            u, v = fu - p, fv - q
+            z = rel.z_m[rel.cell_index[i, j]]
+            i, j = p, q
         z00, z11 = float(z[i, j]), float(z[i + 1, j + 1])
         if u >= v:
             return (1 - u) * z00 + (u - v) * float(z[i + 1, j]) + v * z11
         return (1 - v) * z00 + (v - u) * float(z[i, j + 1]) + u * z11
 
-    def height_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def base_height_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """z of the coarse bed at ENU (x, y), without the relief's ripples and scour pits."""
+        return self.height_m(x, y, fine=False)
+
+    def height_m(self, x: np.ndarray, y: np.ndarray, fine: bool = True) -> np.ndarray:
         """z of the rendered surface at ENU (x, y); outside the grid the nearest edge value."""
         if np.ndim(x) == 0 and np.ndim(y) == 0:
             # One point (the mission asks every frame): plain floats, ~20x faster than the array path.
-            return np.asarray(self._height_scalar(float(x), float(y)))
+            return np.asarray(self._height_scalar(float(x), float(y), fine))
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         an = self.frame.to_cable(np.column_stack([x.ravel(), y.ravel()]))
         na, nn = self.shape
@@ -98,6 +114,19 @@ class TerrainGrid:
         u, v = fa - i, fn - j
         z = self.z_m
         z00, z10, z11, z01 = z[i, j], z[i + 1, j], z[i + 1, j + 1], z[i, j + 1]
+        rel = self.relief
+        if fine and rel is not None:
+            c = rel.cell_index[i, j]
+            m = c >= 0
+            if m.any():
+                k = rel.k
+                fu, fv = u[m] * k, v[m] * k
+                p, q = np.minimum(fu.astype(int), k - 1), np.minimum(fv.astype(int), k - 1)
+                u, v = u.copy(), v.copy()
+                u[m], v[m] = fu - p, fv - q
+                zc, cm = rel.z_m, c[m]
+                for arr, dp, dq in ((z00, 0, 0), (z10, 1, 0), (z11, 1, 1), (z01, 0, 1)):
+                    arr[m] = zc[cm, p + dp, q + dq]
         lower = u >= v  # triangle (00, 10, 11) below the cell diagonal
         out = np.where(
             lower,
@@ -134,9 +163,11 @@ def build_terrain(route: Route, cfg: SceneConfig) -> TerrainGrid:
     n = n_min + dn * np.arange(nn)
     aa, nn_ = np.meshgrid(a, n, indexing="ij")
     xy = frame.to_world(np.column_stack([aa.ravel(), nn_.ravel()]))
-    # Ripples (centimetres, 0.6 m wavelength) live in the texture: geometry that fine would cost ~10x fps.
+    # Ripples (centimetres, 0.6 m wavelength) as geometry over the whole grid would cost ~10x fps: the texture
+    # carries them everywhere, the relief refines only the cells near the cable (scene/relief.py).
     z = route.seabed.relief_m(xy[:, 0], xy[:, 1]).reshape(na, nn)
-    return TerrainGrid(frame=frame, a0_m=float(a_min), n0_m=float(n_min), da_m=da, dn_m=dn, z_m=z)
+    grid = TerrainGrid(frame=frame, a0_m=float(a_min), n0_m=float(n_min), da_m=da, dn_m=dn, z_m=z)
+    return replace(grid, relief=build_relief(grid, route, cfg))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,241 @@
+"""Fine seabed geometry near the route: sand ripples as relief and scour pits beside burial transitions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from auvsim.config import SceneConfig
+from auvsim.errors import ConfigError
+from auvsim.routes import Route
+
+AXIS_SAMPLE_M = 0.02  # cable axis resampled this finely for distances (nearest-sample error < 0.1 mm at 0.2 m)
+
+
+@dataclass(frozen=True)
+class Relief:
+    """Refined cells of a `TerrainGrid`: each listed coarse cell is split into k x k fine cells.
+
+    Fine vertex (p, q) of coarse cell (i, j) sits at along = a0 + (i + p/k) da, normal = n0 + (j + q/k) dn,
+    and fine cells are split like the coarse ones, (00, 10, 11) and (00, 11, 01). Because both directions
+    are divided by the same k, fine diagonals lie on the coarse diagonal: without ripples or pits the fine
+    surface is the coarse one exactly, and cell borders shared with unrefined cells carry no relief.
+    """
+
+    k: int
+    cell_index: np.ndarray  # (na-1, nn-1) int32: row of each refined coarse cell in z_m, -1 where coarse
+    cells_ij: np.ndarray  # (C, 2) coarse cell (i, j) of each refined cell
+    z_m: np.ndarray  # (C, k+1, k+1) fine vertex heights, ENU z
+    pit_m: np.ndarray  # (C, k+1, k+1) scour depth below the coarse bed at each fine vertex (>= 0)
+    normals_enu: np.ndarray  # (C, k+1, k+1, 3) unit vertex normals
+
+    @property
+    def triangles(self) -> int:
+        return 2 * len(self.cells_ij) * self.k**2
+
+
+def _smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(s, ds/dx) of the cubic smoothstep on [0, 1], clamped outside."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x), 6.0 * x * (1.0 - x)
+
+
+def scour_along(u_m: np.ndarray, transition_m: float, length_m: float) -> np.ndarray:
+    """Scour depth share (0..1) along the cable from the signed burial distance u (m, positive inside burial).
+
+    The pit spans the `length_m` of fully exposed cable before each transition zone (u in
+    [-t/2 - L, -t/2]): sin^2 in between, zero at both ends, so it never reaches cable that the
+    burial profile calls partly buried and the cable rests on the flat bed at either end of its span.
+    """
+    if length_m <= 0:
+        return np.zeros(np.shape(u_m))
+    s = (np.asarray(u_m, float) + 0.5 * transition_m + length_m) / length_m
+    inside = (s > 0.0) & (s < 1.0)
+    return np.where(inside, np.sin(np.pi * np.clip(s, 0.0, 1.0)) ** 2, 0.0)
+
+
+def _axis_samples(route: Route) -> tuple[np.ndarray, np.ndarray]:
+    """(xy, arc) of the cable axis resampled every AXIS_SAMPLE_M."""
+    arc = route.arc_m
+    s = np.linspace(0.0, float(arc[-1]), max(2, int(np.ceil(arc[-1] / AXIS_SAMPLE_M)) + 1))
+    xy = route.points_enu_m[:, :2]
+    return np.column_stack([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1])]), s
+
+
+def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
+    """Refine the coarse cells that carry ripple relief (within `relief_halfwidth_m` of the cable) or a scour pit.
+
+    Ripple heights are `route.seabed.ripples_m` (the seabed's own ripple field, so crests line up with
+    the texture banding), faded in from zero beyond the cable's clearance (a fine triangle that touches
+    the cable carries none, so the cable rests on the same bed as without relief) and out to zero at the
+    band's edge. Scour pits lower the bed by `scour_depth_diameters` x D under and beside the exposed
+    cable before each burial transition (`scour_along`), over a cosine cross-section `scour_width_m` wide.
+    None when neither applies.
+    """
+    from auvsim.scene.cable import burial_distance_m  # cable.py imports terrain.py, which imports this lazily
+
+    amp = float(route.seabed.ripple_amplitude_m)
+    ripples = sc.relief_halfwidth_m > 0 and amp > 0
+    pits = sc.scour_depth_diameters > 0 and sc.scour_length_m > 0 and len(np.asarray(route.buried_intervals_m)) > 0
+    if not (ripples or pits):
+        return None
+    na, nn = terrain.shape
+    da, dn = terrain.da_m, terrain.dn_m
+    k = max(1, int(np.ceil(max(da, dn) / sc.relief_spacing_m - 1e-9)))
+    axis_xy, axis_arc = _axis_samples(route)
+    tree = cKDTree(axis_xy)
+    along_share = scour_along(burial_distance_m(route, axis_arc), sc.transition_length_m, sc.scour_length_m)
+
+    ii, jj = np.meshgrid(np.arange(na - 1), np.arange(nn - 1), indexing="ij")
+    centres = terrain.frame.to_world(
+        np.column_stack([terrain.a0_m + (ii.ravel() + 0.5) * da, terrain.n0_m + (jj.ravel() + 0.5) * dn])
+    )
+    half_diag = 0.5 * float(np.hypot(da, dn))
+    mark = np.zeros(ii.size, bool)
+    if ripples:
+        mark |= tree.query(centres)[0] < sc.relief_halfwidth_m + half_diag
+    half_w = 0.5 * sc.scour_width_m
+    if pits and np.any(along_share > 0):
+        mark |= cKDTree(axis_xy[along_share > 0]).query(centres)[0] < half_w + half_diag
+    cells = np.column_stack([ii.ravel()[mark], jj.ravel()[mark]]).astype(np.int32)
+    tris = 2 * len(cells) * k * k
+    if tris > sc.relief_max_triangles:
+        raise ConfigError(
+            f"scene.relief_max_triangles = {sc.relief_max_triangles}: the relief needs {tris} triangles "
+            f"(relief_spacing_m = {sc.relief_spacing_m}, relief_halfwidth_m = {sc.relief_halfwidth_m}); "
+            "raise the budget, coarsen the spacing or narrow the band"
+        )
+    index = np.full((na - 1, nn - 1), -1, np.int32)
+    index[cells[:, 0], cells[:, 1]] = np.arange(len(cells), dtype=np.int32)
+    if not len(cells):
+        empty = np.zeros((0, k + 1, k + 1))
+        return Relief(k, index, cells, empty, empty, np.zeros((0, k + 1, k + 1, 3)))
+
+    # Fine lattice of every refined cell, heights of the coarse triangles in local cell coordinates.
+    t = np.arange(k + 1) / k
+    uu, vv = np.meshgrid(t, t, indexing="ij")  # (k+1, k+1)
+    ci, cj = cells[:, 0, None, None], cells[:, 1, None, None]
+    z = terrain.z_m
+    z00, z10, z11, z01 = z[ci, cj], z[ci + 1, cj], z[ci + 1, cj + 1], z[ci, cj + 1]
+    base = np.where(uu >= vv, (1 - uu) * z00 + (uu - vv) * z10 + vv * z11, (1 - vv) * z00 + (vv - uu) * z01 + uu * z11)
+    a = terrain.a0_m + (ci + uu) * da
+    n = terrain.n0_m + (cj + vv) * dn
+    xy = terrain.frame.to_world(np.stack([a, n], axis=-1).reshape(-1, 2))
+    d, idx = tree.query(xy)
+    away = (xy - axis_xy[idx]) / np.maximum(d, 1e-9)[:, None]  # grad of the distance to the axis
+    relief = np.zeros(len(xy))
+    grad = np.zeros((len(xy), 2))
+    if ripples:
+        sb = route.seabed
+        lam = float(sb.ripple_wavelength_m)
+        fine_diag = float(np.hypot(da, dn)) / k
+        clear = 0.5 * sc.cable_diameter_m + fine_diag + 0.01
+        e_in, de_in = _smoothstep((d - clear) / (0.25 * lam))
+        e_out, de_out = _smoothstep((sc.relief_halfwidth_m - d) / (0.5 * lam))
+        env = e_in * e_out
+        denv = de_in / (0.25 * lam) * e_out - e_in * de_out / (0.5 * lam)
+        rip = sb.ripples_m(xy[:, 0], xy[:, 1])
+        h = 1e-4
+        grip = np.column_stack(
+            [
+                sb.ripples_m(xy[:, 0] + h, xy[:, 1]) - sb.ripples_m(xy[:, 0] - h, xy[:, 1]),
+                sb.ripples_m(xy[:, 0], xy[:, 1] + h) - sb.ripples_m(xy[:, 0], xy[:, 1] - h),
+            ]
+        ) / (2 * h)
+        relief += env * rip
+        grad += env[:, None] * grip + (rip * denv)[:, None] * away
+    pit = np.zeros(len(xy))
+    if pits and half_w > 0:
+        depth = sc.scour_depth_diameters * sc.cable_diameter_m * along_share[idx]
+        x = np.clip(d / half_w, 0.0, 1.0)
+        pit = depth * 0.5 * (1.0 + np.cos(np.pi * x))
+        grad -= (depth * -0.5 * np.pi / half_w * np.sin(np.pi * x))[:, None] * away
+        relief -= pit
+    shape = base.shape
+    z_fine = base + relief.reshape(shape)
+
+    # Normals: the coarse terrain's smooth vertex normals, interpolated (so they meet the coarse mesh without a
+    # shading seam at the band's edge), tilted by the relief's own gradient.
+    nrm_c = terrain.normals_enu().reshape(na, nn, 3)
+    w00, w10 = (1 - uu) * (1 - vv), uu * (1 - vv)
+    w01, w11 = (1 - uu) * vv, uu * vv
+    nb = (
+        w00[..., None] * nrm_c[ci, cj]
+        + w10[..., None] * nrm_c[ci + 1, cj]
+        + w01[..., None] * nrm_c[ci, cj + 1]
+        + w11[..., None] * nrm_c[ci + 1, cj + 1]
+    ).reshape(-1, 3)
+    g = -nb[:, :2] / nb[:, 2:3] + grad
+    nf = np.column_stack([-g, np.ones(len(g))])
+    nf /= np.linalg.norm(nf, axis=1, keepdims=True)
+    return Relief(k, index, cells, z_fine, pit.reshape(shape), nf.reshape(*shape, 3))
+
+
+@dataclass(frozen=True)
+class ReliefTile:
+    """Refined cells drawn as one geom: relief faces, scour-pit faces and the coarse faces they replace."""
+
+    vertices: np.ndarray  # (V, 3) ENU
+    normals: np.ndarray  # (V, 3)
+    faces: np.ndarray  # (F, 3) ripple / plain relief
+    scour_faces: np.ndarray  # (Fs, 3) faces with any vertex in a scour pit
+    coarse_faces: np.ndarray  # (Fc,) indices into TerrainGrid.faces() of the coarse cells this tile replaces
+    centre_xy: np.ndarray  # (2,)
+    radius_m: float
+
+
+def relief_tiles(terrain, tile_m: float) -> list[ReliefTile]:
+    """Group the refined cells into square blocks of about `tile_m` (culled one by one) and mesh each."""
+    rel = terrain.relief
+    if rel is None or not len(rel.cells_ij):
+        return []
+    k = rel.k
+    na, nn = terrain.shape
+    b = max(1, int(round(tile_m / max(terrain.da_m, terrain.dn_m))))
+    keys = (rel.cells_ij[:, 0] // b) * (nn // b + 1) + rel.cells_ij[:, 1] // b
+    p, q = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+    l00 = (p * (k + 1) + q).ravel()  # local vertex ids of fine cell corners
+    l10, l11, l01 = l00 + (k + 1), l00 + (k + 1) + 1, l00 + 1
+    n_cells_coarse = (na - 1) * (nn - 1)
+    out = []
+    for key in np.unique(keys):
+        sel = np.flatnonzero(keys == key)
+        ij = rel.cells_ij[sel]
+        # Global fine vertex index: shared borders of neighbouring cells are one vertex.
+        gi = ij[:, 0, None, None] * k + np.arange(k + 1)[None, :, None]
+        gj = ij[:, 1, None, None] * k + np.arange(k + 1)[None, None, :]
+        gkey = (gi * (nn * k + 1) + gj).ravel()
+        _, first, inv = np.unique(gkey, return_index=True, return_inverse=True)
+        inv = inv.reshape(len(sel), -1)
+        t = np.arange(k + 1) / k  # the same expressions as build_relief: the same floats
+        a = terrain.a0_m + (ij[:, 0, None, None] + t[None, :, None]) * terrain.da_m
+        n = terrain.n0_m + (ij[:, 1, None, None] + t[None, None, :]) * terrain.dn_m
+        a_all = np.broadcast_to(a, (len(sel), k + 1, k + 1)).reshape(-1)
+        n_all = np.broadcast_to(n, (len(sel), k + 1, k + 1)).reshape(-1)
+        xy = terrain.frame.to_world(np.column_stack([a_all[first], n_all[first]]))
+        v = np.column_stack([xy, rel.z_m[sel].reshape(-1)[first]])
+        nrm = rel.normals_enu[sel].reshape(-1, 3)[first]
+        pit = rel.pit_m[sel].reshape(-1)[first]
+        f = np.concatenate(
+            [
+                np.stack([inv[:, l00], inv[:, l10], inv[:, l11]], -1).reshape(-1, 3),
+                np.stack([inv[:, l00], inv[:, l11], inv[:, l01]], -1).reshape(-1, 3),
+            ]
+        ).astype(np.int32)
+        in_pit = (pit[f] > 1e-6).any(axis=1)
+        cell_flat = ij[:, 0] * (nn - 1) + ij[:, 1]
+        centre = xy.mean(axis=0)
+        out.append(
+            ReliefTile(
+                vertices=v,
+                normals=nrm,
+                faces=f[~in_pit],
+                scour_faces=f[in_pit],
+                coarse_faces=np.concatenate([cell_flat, cell_flat + n_cells_coarse]),
+                centre_xy=centre,
+                radius_m=float(np.max(np.linalg.norm(xy - centre, axis=1))),
+            )
+        )
+    return out
