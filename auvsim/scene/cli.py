@@ -43,6 +43,7 @@ def _scene(args: argparse.Namespace, cfg: Config) -> int:
         "terrain_m": f"{la:.0f} x {ln:.0f}",
         "terrain_spacing_m": round(max(scene.terrain.da_m, scene.terrain.dn_m), 3),
         "cable_chunks": len(scene.cable_geom_ids),
+        "relief_triangles": scene.terrain.relief.triangles if scene.terrain.relief is not None else 0,
         "cache": "hit" if scene.cache_hit else "built",
         "build_s": round(build_s, 3),
     }

@@ -1,0 +1,247 @@
+"""Seabed relief: sand ripples as geometry near the cable, scour pits before burial transitions, the knobs."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from auvsim.camera import CameraRenderer
+from auvsim.cli import main
+from auvsim.config import load_config
+from auvsim.errors import ConfigError
+from auvsim.routes import Route, resample_polyline
+from auvsim.scene import build_scene
+from auvsim.scene.build import HIDDEN_GROUP, TERRAIN_GROUP
+from auvsim.scene.cable import burial_distance_m
+from auvsim.scene.classes import CLASS_ID
+from auvsim.scene.relief import scour_along
+from auvsim.scene.terrain import build_terrain
+from auvsim.seabed import Seabed
+
+SMALL = [
+    "scene.clutter=none",
+    "scene.terrain_margin_m=2",
+    "scene.terrain_halfwidth_uncertainties=1",
+    "scene.terrain_max_triangles=2000",
+    "camera.width_px=80",
+    "camera.height_px=60",
+]
+BURIED = (9.0, 12.0)  # arc-length interval of the tiny route that is under the sediment
+
+
+def _route(seed: int = 3) -> Route:
+    """An 18 m cable running north-east, buried over BURIED, on a rippled seabed."""
+    d = np.array([np.cos(0.6), np.sin(0.6), 0.0])
+    pts = resample_polyline(np.array([[0.0, 0.0, 0.0], 18.0 * d]), 0.1)
+    return Route("tiny_relief", pts, np.array([BURIED]), 775.0, 3.0, seabed=Seabed(seed=seed))
+
+
+def _cfg(*sets: str):
+    return load_config(overrides=[*SMALL, *sets])
+
+
+def scene_cfg():
+    return _cfg().scene
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(_route(), _cfg(), cache_dir=None, clutter=False)
+
+
+def _along_cable(route: Route, arc_m: float, offset_m: float, n: int = 1) -> np.ndarray:
+    """(n, 2) points beside the cable at `arc_m`, `offset_m` to its left (n points spread 1.2 m along it)."""
+    pts, arc = route.points_enu_m[:, :2], route.arc_m
+    tan = (pts[-1] - pts[0]) / np.linalg.norm(pts[-1] - pts[0])
+    left = np.array([-tan[1], tan[0]])
+    s = arc_m + np.linspace(-0.6, 0.6, n) if n > 1 else np.array([arc_m])
+    centre = np.column_stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])])
+    return centre + offset_m * left
+
+
+def test_ripples_are_geometry_with_the_seabed_amplitude_along_the_wave_vector(scene):
+    t, sb = scene.terrain, scene.route.seabed
+    assert t.relief is not None and t.relief.k >= 2
+    # A line 1 m beside the cable (inside the band, clear of the cable's flat strip), along the ripple wave vector.
+    p0 = _along_cable(scene.route, 4.0, 1.0)[0]
+    lam = sb.ripple_wavelength_m
+    g = np.array(
+        [
+            sb.ripples_m(p0[0] + 1e-4, p0[1]) - sb.ripples_m(p0[0] - 1e-4, p0[1]),
+            sb.ripples_m(p0[0], p0[1] + 1e-4) - sb.ripples_m(p0[0], p0[1] - 1e-4),
+        ]
+    )
+    wave = g / np.linalg.norm(g)
+    w = np.linspace(-lam, lam, 241)
+    xy = p0 + w[:, None] * wave
+    relief = t.height_m(xy[:, 0], xy[:, 1]) - t.base_height_m(xy[:, 0], xy[:, 1])
+    amp = sb.ripple_amplitude_m
+    assert np.ptp(relief) == pytest.approx(2 * amp, rel=0.15)  # crest to trough: twice the amplitude
+    # The drawn facets follow the seabed's own sinusoid to within the piecewise-linear error (a few mm).
+    assert np.max(np.abs(relief - sb.ripples_m(xy[:, 0], xy[:, 1]))) < 0.2 * amp
+
+
+def test_no_relief_on_the_cable_axis_or_beyond_the_band(scene):
+    t, r = scene.terrain, scene.route
+    exposed = np.concatenate(
+        [np.linspace(0.5, 6.0, 50), np.linspace(14.3, 17.5, 40)]
+    )  # a fine cell clear of any scour pit
+    for s in exposed:
+        for off in (0.0, 0.5 * scene_cfg().cable_diameter_m):
+            p = _along_cable(r, float(s), off)[0]
+            assert float(t.height_m(p[0], p[1])) == pytest.approx(float(t.base_height_m(p[0], p[1])), abs=1e-12)
+    far = _along_cable(r, 5.0, scene_cfg().relief_halfwidth_m + 0.05, 60)
+    assert np.allclose(t.height_m(far[:, 0], far[:, 1]), t.base_height_m(far[:, 0], far[:, 1]), rtol=0, atol=1e-12)
+    near = _along_cable(r, 5.0, 1.0, 60)
+    assert np.ptp(t.height_m(near[:, 0], near[:, 1]) - t.base_height_m(near[:, 0], near[:, 1])) > 0.01
+
+
+def test_height_m_is_the_surface_mujoco_draws_on_the_relief_and_one_point_lookups_agree(scene):
+    m, d, t = scene.model, scene.data, scene.terrain
+    scene.cull_clutter(scene.route.points_enu_m[0, :2], np.inf)  # every relief tile drawn
+    rng = np.random.default_rng(0)
+    arc = rng.uniform(0.5, 17.5, 200)
+    off = rng.uniform(-2.0, 2.0, 200)
+    xy = np.array([_along_cable(scene.route, a, o)[0] for a, o in zip(arc, off, strict=True)])
+    z = t.height_m(xy[:, 0], xy[:, 1])
+    assert np.array_equal(z, [float(t.height_m(x, y)) for x, y in xy])
+    geomid = np.zeros(1, np.int32)
+    ids = set(scene.terrain_geom_ids.tolist())
+    mask = np.array([1, 0, 0, 0, 0, 0], np.uint8)
+    m.geom_group[scene.cable_geom_ids] = HIDDEN_GROUP
+    hit = []
+    for (x, y), zz in zip(xy, z, strict=True):
+        dist = mujoco.mj_ray(m, d, np.array([x, y, zz + 0.5]), np.array([0.0, 0.0, -1.0]), mask, 1, -1, geomid)
+        assert int(geomid[0]) in ids
+        hit.append(zz + 0.5 - dist)
+    m.geom_group[scene.cable_geom_ids] = 0
+    assert np.max(np.abs(np.array(hit) - z)) < 2e-4  # float32 mesh vertices
+
+
+def _depth_relief_mm(s) -> float:
+    """Std (mm) of a rendered depth image after removing a quadratic (the view of the smooth bed)."""
+    p = _along_cable(s.route, 4.0, 1.2)[0]
+    s.place_vehicle(p, 1.0, 0.6)
+    cfg = _cfg()
+    with CameraRenderer(s.model, cfg.camera, s.camera_name, water=None, segmentation=False) as cam:
+        _, depth = cam.render_raw(s.data)
+    yy, xx = np.mgrid[: depth.shape[0], : depth.shape[1]]
+    a = np.column_stack(
+        [np.ones(depth.size), xx.ravel(), yy.ravel(), xx.ravel() ** 2, yy.ravel() ** 2, (xx * yy).ravel()]
+    )
+    res = depth.ravel() - a @ np.linalg.lstsq(a, depth.ravel(), rcond=None)[0]
+    return 1e3 * float(res.std())
+
+
+def test_depth_image_shows_the_ripples_and_the_knob_turns_them_off(scene):
+    off = build_scene(_route(), _cfg("scene.relief_halfwidth_m=0"), cache_dir=None, clutter=False)
+    on_mm, off_mm = _depth_relief_mm(scene), _depth_relief_mm(off)
+    assert on_mm > 3.0  # a ripple of 15 mm amplitude seen from 1 m: several mm of depth relief
+    assert off_mm < 0.3 * on_mm
+
+
+def test_scour_pit_lowers_the_bed_beside_exposed_cable_before_a_transition_only(scene):
+    r, t, sc = scene.route, scene.terrain, scene_cfg()
+    xy = scene.profile.centre_enu_m[:, :2]
+    pit = t.base_height_m(xy[:, 0], xy[:, 1]) - t.height_m(xy[:, 0], xy[:, 1])
+    u = burial_distance_m(r, r.arc_m)
+    zone = (u > -0.5 * sc.transition_length_m - sc.scour_length_m) & (u < -0.5 * sc.transition_length_m)
+    depth = sc.scour_depth_diameters * sc.cable_diameter_m
+    assert pit[zone].max() == pytest.approx(depth, rel=0.1)  # the pit's depth under the cable
+    # Nowhere else (beyond one fine triangle of the zone's ends): not in the transition, not under burial.
+    near = (u > -0.5 * sc.transition_length_m - sc.scour_length_m - 0.15) & (u < -0.5 * sc.transition_length_m + 0.15)
+    assert np.all(pit[~near] < 1e-9)
+    assert np.all(pit >= -1e-12)  # a pit only lowers the bed
+    # Both ends of the buried interval have one (exposed cable on both sides).
+    assert (pit[zone & (r.arc_m < BURIED[0])].max() > 0.5 * depth) and (
+        pit[zone & (r.arc_m > BURIED[1])].max() > 0.5 * depth
+    )
+    # Beside the pit the bed is lowered too, and beyond its half-width it is not.
+    at = float(r.arc_m[zone & (r.arc_m < BURIED[0])][np.argmax(pit[zone & (r.arc_m < BURIED[0])])])
+    beside = _along_cable(r, at, 0.25 * sc.scour_width_m)[0]
+    assert float(t.base_height_m(*beside) - t.height_m(*beside)) > 0.3 * depth
+    pits_only = build_terrain(r, _cfg("scene.relief_halfwidth_m=0").scene)
+    fine_diag = float(np.hypot(t.da_m, t.dn_m)) / t.relief.k
+    outside = _along_cable(r, at, 0.5 * sc.scour_width_m + fine_diag)[0]
+    assert float(pits_only.base_height_m(*outside) - pits_only.height_m(*outside)) == pytest.approx(0.0, abs=1e-12)
+    assert float(pits_only.base_height_m(*beside) - pits_only.height_m(*beside)) > 0.3 * depth
+
+
+def test_cable_keeps_its_height_and_free_spans_over_the_pit(scene):
+    flat = build_scene(_route(), _cfg("scene.scour_depth_diameters=0"), cache_dir=None, clutter=False)
+    assert np.array_equal(scene.profile.centre_enu_m, flat.profile.centre_enu_m)  # the cable's own z unchanged
+    xy = scene.profile.centre_enu_m[:, :2]
+    bottom = scene.profile.centre_enu_m[:, 2] - 0.5 * scene_cfg().cable_diameter_m
+    surface = scene.terrain.height_m(xy[:, 0], xy[:, 1])
+    exposed = scene.profile.exposure == 1.0
+    gap = bottom[exposed] - surface[exposed]
+    assert gap.min() > -1e-9  # the terrain never pokes through exposed cable
+    assert gap.max() > 0.5 * scene_cfg().scour_depth_diameters * scene_cfg().cable_diameter_m  # a free span
+    assert np.mean(gap < 1e-6) > 0.6  # elsewhere it rests on the bed
+
+
+def test_scour_geoms_are_labelled_sediment_mound_and_tiles_swap_with_coarse_patches(scene):
+    m, rel = scene.model, scene.relief
+    scour = [i for i in range(m.ngeom) if m.geom(i).name.startswith("scour_")]
+    assert scour and all(scene.geom_class[i] == CLASS_ID["sediment_mound"] for i in scour)
+    relief = [i for i in range(m.ngeom) if m.geom(i).name.startswith("relief_")]
+    assert relief and all(scene.geom_class[i] == CLASS_ID["seabed"] for i in relief)
+    # Near the camera the fine tile shows and its coarse patch hides; far away the other way round.
+    start = scene.route.points_enu_m[0, :2]
+    scene.cull_clutter(start, 1.0)
+    near = np.linalg.norm(rel.centre_xy - start, axis=1) <= 1.0 + rel.radius_m
+    assert near.any() and not near.all()
+    fine_on = m.geom_group[rel.fine_ids] == TERRAIN_GROUP
+    assert np.array_equal(fine_on, near[rel.fine_tile])
+    assert np.array_equal(m.geom_group[rel.coarse_ids] == TERRAIN_GROUP, ~near)
+    assert np.all(m.geom_group[rel.coarse_ids[near]] == HIDDEN_GROUP)
+
+
+def test_knobs_off_give_the_old_surface_and_scene():
+    route = _route()
+    off = build_terrain(route, _cfg("scene.relief_halfwidth_m=0", "scene.scour_depth_diameters=0").scene)
+    assert off.relief is None
+    on = build_terrain(route, _cfg().scene)
+    assert np.array_equal(off.z_m, on.z_m)  # the coarse grid itself is untouched by the relief
+    rng = np.random.default_rng(1)
+    xy = route.points_enu_m[0, :2] + rng.uniform(-3, 20, (500, 2))
+    assert np.array_equal(off.height_m(xy[:, 0], xy[:, 1]), on.base_height_m(xy[:, 0], xy[:, 1]))
+    s = build_scene(route, _cfg("scene.relief_halfwidth_m=0", "scene.scour_depth_diameters=0"), cache_dir=None)
+    assert s.relief is None
+    assert not any(
+        s.model.geom(i).name.startswith(("relief_", "scour_", "terrain_base_")) for i in range(s.model.ngeom)
+    )
+    # Ripples off, pits on: only cells near the transitions are refined.
+    pits = build_terrain(route, _cfg("scene.relief_halfwidth_m=0").scene)
+    assert 0 < len(pits.relief.cells_ij) < len(on.relief.cells_ij)
+
+
+def test_scour_along_is_zero_outside_the_exposed_stretch_before_the_transition():
+    u = np.array([-5.0, -2.5, -1.75, -1.0, -0.5, 0.0, 1.0])
+    a = scour_along(u, 1.0, 1.5)  # pit over u in [-2, -0.5]
+    assert a[0] == a[1] == 0.0 and a[4] == 0.0 and a[5] == 0.0 and a[6] == 0.0
+    assert a[2] == pytest.approx(np.sin(np.pi / 6) ** 2) and a[3] == pytest.approx(np.sin(np.pi * 2 / 3) ** 2)
+    assert np.all(scour_along(u, 1.0, 0.0) == 0.0)
+
+
+def test_relief_over_its_triangle_budget_is_a_config_error():
+    with pytest.raises(ConfigError, match="relief_max_triangles = 1000"):
+        build_terrain(_route(), _cfg("scene.relief_max_triangles=1000").scene)
+
+
+@pytest.mark.parametrize(
+    "setting, field",
+    [
+        ("scene.relief_spacing_m=0", "relief_spacing_m"),
+        ("scene.relief_halfwidth_m=-1", "relief_halfwidth_m"),
+        ("scene.scour_depth_diameters=9", "scour_depth_diameters"),
+        ("scene.scour_width_m=0", "scour_width_m"),
+        ("scene.relief_tile_m=abc", "relief_tile_m"),
+    ],
+)
+def test_bad_relief_knobs_exit_2_with_one_line(tmp_path, capsys, setting, field):
+    rc = main(["scene", "--path", "1", "--out", str(tmp_path / "o"), "--set", setting])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert field in err and len(err.splitlines()) == 1
