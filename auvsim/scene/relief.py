@@ -11,7 +11,7 @@ from auvsim.config import SceneConfig
 from auvsim.errors import ConfigError
 from auvsim.routes import Route
 
-AXIS_SAMPLE_M = 0.02  # cable axis resampled this finely for distances (nearest-sample error < 0.1 mm at 0.2 m)
+AXIS_SAMPLE_M = 0.02  # cable axis resampled this finely to find the cells near a scour pit
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,33 @@ def _axis_samples(route: Route) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1])]), s
 
 
+def nearest_on_axis(
+    tree: cKDTree, axis_xy: np.ndarray, axis_arc: np.ndarray, xy: np.ndarray, reach_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(distance, arc, foot) of each point's nearest point on the axis polyline; distance inf beyond `reach_m`.
+
+    The nearest vertex from the tree, then the foot of the perpendicular on its two segments (exact for a
+    polyline whose segments are short against its bend radius, as the 0.1 m route samples are).
+    """
+    d0, i = tree.query(xy, distance_upper_bound=reach_m)
+    i = np.minimum(i, len(axis_xy) - 1)
+    best_d = np.full(len(xy), np.inf)
+    best_arc = axis_arc[i].astype(float)
+    best_foot = axis_xy[i].astype(float)
+    for lo in (np.maximum(i - 1, 0), np.minimum(i, len(axis_xy) - 2)):
+        a, b = axis_xy[lo], axis_xy[lo + 1]
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0.0, 1.0)
+        foot = a + t[:, None] * ab
+        d = np.linalg.norm(xy - foot, axis=1)
+        better = d < best_d
+        best_d = np.where(better, d, best_d)
+        best_arc = np.where(better, axis_arc[lo] + t * (axis_arc[lo + 1] - axis_arc[lo]), best_arc)
+        best_foot = np.where(better[:, None], foot, best_foot)
+    best_d[~np.isfinite(d0)] = np.inf
+    return best_d, best_arc, best_foot
+
+
 def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     """Refine the coarse cells that carry ripple relief (within `relief_halfwidth_m` of the cable) or a scour pit.
 
@@ -85,20 +112,24 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     da, dn = terrain.da_m, terrain.dn_m
     k = max(1, int(np.ceil(max(da, dn) / sc.relief_spacing_m - 1e-9)))
     axis_xy, axis_arc = _axis_samples(route)
-    tree = cKDTree(axis_xy)
     along_share = scour_along(burial_distance_m(route, axis_arc), sc.transition_length_m, sc.scour_length_m)
+    route_xy, route_arc = route.points_enu_m[:, :2], route.arc_m
+    tree = cKDTree(route_xy)  # the route's own samples: fewer near-ties than the fine resampling, ~5x faster
 
     ii, jj = np.meshgrid(np.arange(na - 1), np.arange(nn - 1), indexing="ij")
     centres = terrain.frame.to_world(
         np.column_stack([terrain.a0_m + (ii.ravel() + 0.5) * da, terrain.n0_m + (jj.ravel() + 0.5) * dn])
     )
     half_diag = 0.5 * float(np.hypot(da, dn))
+    half_w = 0.5 * sc.scour_width_m
+    # Nearest-neighbour queries far from the axis are slow (seconds for 1e5 points): bound them; beyond is inf.
+    reach = max(sc.relief_halfwidth_m if ripples else 0.0, half_w) + 2 * half_diag
     mark = np.zeros(ii.size, bool)
     if ripples:
-        mark |= tree.query(centres)[0] < sc.relief_halfwidth_m + half_diag
-    half_w = 0.5 * sc.scour_width_m
+        mark |= tree.query(centres, distance_upper_bound=reach)[0] < sc.relief_halfwidth_m + half_diag
     if pits and np.any(along_share > 0):
-        mark |= cKDTree(axis_xy[along_share > 0]).query(centres)[0] < half_w + half_diag
+        pit_tree = cKDTree(axis_xy[along_share > 0])
+        mark |= pit_tree.query(centres, distance_upper_bound=reach)[0] < half_w + half_diag
     cells = np.column_stack([ii.ravel()[mark], jj.ravel()[mark]]).astype(np.int32)
     tris = 2 * len(cells) * k * k
     if tris > sc.relief_max_triangles:
@@ -123,8 +154,8 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     a = terrain.a0_m + (ci + uu) * da
     n = terrain.n0_m + (cj + vv) * dn
     xy = terrain.frame.to_world(np.stack([a, n], axis=-1).reshape(-1, 2))
-    d, idx = tree.query(xy)
-    away = (xy - axis_xy[idx]) / np.maximum(d, 1e-9)[:, None]  # grad of the distance to the axis
+    d, arc, foot = nearest_on_axis(tree, route_xy, route_arc, xy, reach)
+    away = np.where(np.isfinite(d)[:, None], (xy - foot) / np.maximum(d, 1e-9)[:, None], 0.0)  # grad of d
     relief = np.zeros(len(xy))
     grad = np.zeros((len(xy), 2))
     if ripples:
@@ -148,7 +179,8 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
         grad += env[:, None] * grip + (rip * denv)[:, None] * away
     pit = np.zeros(len(xy))
     if pits and half_w > 0:
-        depth = sc.scour_depth_diameters * sc.cable_diameter_m * along_share[idx]
+        share = scour_along(burial_distance_m(route, arc), sc.transition_length_m, sc.scour_length_m)
+        depth = sc.scour_depth_diameters * sc.cable_diameter_m * share
         x = np.clip(d / half_w, 0.0, 1.0)
         pit = depth * 0.5 * (1.0 + np.cos(np.pi * x))
         grad -= (depth * -0.5 * np.pi / half_w * np.sin(np.pi * x))[:, None] * away
