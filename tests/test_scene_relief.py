@@ -245,3 +245,50 @@ def test_bad_relief_knobs_exit_2_with_one_line(tmp_path, capsys, setting, field)
     err = capsys.readouterr().err.strip()
     assert rc == 2
     assert field in err and len(err.splitlines()) == 1
+
+
+def test_relief_normals_follow_the_drawn_slopes_of_ripples_and_pit_walls():
+    # Fine spacing so the drawn facets' secant slopes stand for the surface's own slope.
+    t = build_terrain(_route(), _cfg("scene.relief_halfwidth_m=1.0", "scene.relief_spacing_m=0.03").scene)
+    rel = t.relief
+    k = rel.k
+    rng = np.random.default_rng(2)
+    c = rng.integers(0, len(rel.cells_ij), 4000)
+    p, q = rng.integers(1, k, 4000), rng.integers(1, k, 4000)  # inner vertices of their cell
+    a = t.a0_m + (rel.cells_ij[c, 0] + p / k) * t.da_m
+    n = t.n0_m + (rel.cells_ij[c, 1] + q / k) * t.dn_m
+    xy = t.frame.to_world(np.column_stack([a, n]))
+    h = t.da_m / k
+    fd = np.column_stack(
+        [
+            t.height_m(xy[:, 0] + h, xy[:, 1]) - t.height_m(xy[:, 0] - h, xy[:, 1]),
+            t.height_m(xy[:, 0], xy[:, 1] + h) - t.height_m(xy[:, 0], xy[:, 1] - h),
+        ]
+    ) / (2 * h)
+    nrm = rel.normals_enu[c, p, q]
+    slope = -nrm[:, :2] / nrm[:, 2:3]
+    assert np.allclose(np.linalg.norm(nrm, axis=1), 1.0)
+    err = np.linalg.norm(slope - fd, axis=1)
+    relief_slope = np.linalg.norm(fd - (-np.asarray(t.normals_enu()).reshape(*t.shape, 3)[0, 0, :2]), axis=1)
+    assert np.percentile(relief_slope, 90) > 0.1  # ripples and pit walls really tilt the surface
+    assert np.percentile(err, 95) < 0.04  # normals agree with the facets the renderer draws
+    in_pit = rel.pit_m[c, p, q] > 0.2 * scene_cfg().scour_depth_diameters * scene_cfg().cable_diameter_m
+    assert in_pit.sum() > 5 and np.max(err[in_pit]) < 0.05
+
+
+def test_scour_faces_are_exactly_the_pit_and_the_budget_counts_every_triangle():
+    from auvsim.scene.relief import relief_tiles
+
+    sc = scene_cfg()
+    t = build_terrain(_route(), _cfg("scene.relief_halfwidth_m=0").scene)  # pits only: no ripple to tell apart
+    n_faces = 0
+    for tile in relief_tiles(t, sc.relief_tile_m):
+        n_faces += len(tile.faces) + len(tile.scour_faces)
+        v = tile.vertices
+        below = t.base_height_m(v[:, 0], v[:, 1]) - v[:, 2] > 1e-9  # vertex lowered by a pit
+        assert np.all(below[tile.scour_faces].any(axis=1))  # every scour face touches the pit
+        assert not np.any(below[tile.faces])  # no other face does
+    assert n_faces == t.relief.triangles > 0
+    build_terrain(_route(), _cfg("scene.relief_halfwidth_m=0", f"scene.relief_max_triangles={n_faces}").scene)
+    with pytest.raises(ConfigError, match=f"needs {n_faces} triangles"):
+        build_terrain(_route(), _cfg("scene.relief_halfwidth_m=0", f"scene.relief_max_triangles={n_faces - 1}").scene)

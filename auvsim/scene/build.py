@@ -149,7 +149,8 @@ class Scene:
 
         Clutter covers the whole terrain (tens of thousands of triangles per 100 m2): drawing all of
         it would cost most of the frame. `place_vehicle` calls this with 1.5 x altitude + margin; a
-        mission calls it every frame; `radius_m` = inf shows everything.
+        mission calls it every frame; `radius_m` = inf shows everything. The relief tiles (ripples, scour
+        pits) within `radius_m` show too, each in place of its coarse patch (`ReliefGeoms.cull`).
         """
         if self.relief is not None:
             self.relief.cull(self.model, camera_xy_enu_m, radius_m)
