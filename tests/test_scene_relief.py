@@ -13,7 +13,7 @@ from auvsim.errors import ConfigError
 from auvsim.routes import Route, resample_polyline
 from auvsim.scene import build_scene
 from auvsim.scene.build import HIDDEN_GROUP, TERRAIN_GROUP
-from auvsim.scene.cable import burial_distance_m
+from auvsim.scene.burial import burial_distance_m
 from auvsim.scene.classes import CLASS_ID
 from auvsim.scene.relief import scour_along
 from auvsim.scene.terrain import build_terrain

@@ -16,6 +16,7 @@ import numpy as np
 from auvsim.config import SceneConfig
 from auvsim.geometry.mesh import vertex_normals
 from auvsim.routes import Route
+from auvsim.scene.burial import burial_distance_m
 from auvsim.scene.terrain import SURFACE_EPS_M, TerrainGrid
 
 MESH_VERSION = 2  # bump when the geometry code changes: old cache files then miss
@@ -53,14 +54,6 @@ def _smooth_noise(rng: np.random.Generator, arc_m: np.ndarray, corr_m: float) ->
     ph = rng.uniform(0, 2 * np.pi, 4)
     s = np.sum(np.sin(2 * np.pi * arc_m[:, None] / lam[None, :] + ph[None, :]), axis=1)
     return s / 4.0
-
-
-def burial_distance_m(route: Route, arc_m: np.ndarray) -> np.ndarray:
-    """Signed distance (m) into the nearest buried interval at each arc: positive inside, negative outside."""
-    u = np.full(np.shape(arc_m), -np.inf)
-    for a, b in route.buried_intervals_m:
-        u = np.maximum(u, np.minimum(arc_m - a, b - arc_m))
-    return u
 
 
 def mound_profile(route: Route, cfg: SceneConfig, arc_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

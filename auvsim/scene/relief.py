@@ -10,6 +10,7 @@ from scipy.spatial import cKDTree
 from auvsim.config import SceneConfig
 from auvsim.errors import ConfigError
 from auvsim.routes import Route
+from auvsim.scene.burial import burial_distance_m
 
 AXIS_SAMPLE_M = 0.02  # cable axis resampled this finely to find the cells near a scour pit
 
@@ -101,8 +102,6 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     cable before each burial transition (`scour_along`), over a cosine cross-section `scour_width_m` wide.
     None when neither applies.
     """
-    from auvsim.scene.cable import burial_distance_m  # cable.py imports terrain.py, which imports this lazily
-
     amp = float(route.seabed.ripple_amplitude_m)
     ripples = sc.relief_halfwidth_m > 0 and amp > 0
     pits = sc.scour_depth_diameters > 0 and sc.scour_length_m > 0 and len(np.asarray(route.buried_intervals_m)) > 0
