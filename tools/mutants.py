@@ -15,7 +15,9 @@ imported numpy, scipy and pytest (not auvsim, which the child imports fresh from
 for light selections, but the camera and mapper selections hung in the forked child here, so it is off by
 default (a control run that hangs falls back to a fresh interpreter).
 Bytecode caching is off in the children: a mutant of the same size written in the same second as the
-previous one would otherwise be read from a stale .pyc.
+previous one would otherwise be read from a stale .pyc. Numba kernels are compiled with bounds checking
+there (NUMBA_BOUNDSCHECK=1): a mutant loop bound that runs past an array raises IndexError instead of
+silently reading and writing memory beyond it.
 
 With --config, the per-module kill-rate table is written (atomically, after each module, merged with
 earlier entries of other modules) to <results>/kill_rates.json and kill_rates.md. Survivors that the
@@ -170,6 +172,8 @@ def _child_env(scratch: Path) -> dict[str, str]:
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
         "OMP_NUM_THREADS": "1",
         "OPENBLAS_NUM_THREADS": "1",
+        # A mutant index past an array's end in a numba kernel raises instead of writing over memory.
+        "NUMBA_BOUNDSCHECK": "1",
     }
 
 
