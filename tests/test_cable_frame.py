@@ -92,3 +92,42 @@ def test_wrap_angle_range_and_types():
     assert isinstance(wrap_angle(0.25), float) and wrap_angle(0.25) == 0.25  # scalars stay plain floats (JSON)
     assert isinstance(wrap_angle(a), np.ndarray) and wrap_angle(a).shape == a.shape
     assert wrap_angle(np.array([0.25])).shape == (1,)
+
+
+def test_a_frame_is_an_immutable_value_shared_safely():
+    import dataclasses
+
+    import pytest
+
+    f = CableFrame.from_points(np.array([[0.0, 0.0], [10.0, 0.0]]))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.bearing_rad = 1.0  # the planner, mapper and metrics hold the same frame: none may turn it
+    assert {f: "route"}[CableFrame((5.0, 0.0), 0.0)] == "route"  # equal frames are one key
+
+
+def test_direction_is_first_to_last_point_however_the_route_wanders_between():
+    # The route backs off first, overshoots its end, or its last leg runs back: the along axis still points
+    # from the first point to the last (not from the second, nor to the second-last).
+    for pts in (
+        [[0.0, 0.0], [-2.0, 0.1], [5.0, 0.0], [10.0, 0.0]],
+        [[0.0, 0.0], [12.0, 0.1], [5.0, 0.0], [10.0, 0.0]],
+        [[0.0, 0.0], [5.0, 0.1], [-2.0, 0.0], [10.0, 0.0]],
+    ):
+        f = CableFrame.from_points(np.array(pts))
+        assert abs(f.bearing_rad) < 0.05, pts
+    # Half a metre long: still pointing from its first point to its last.
+    f = CableFrame.from_points(np.array([[0.0, 0.0], [0.5, 0.0]]))
+    assert abs(f.bearing_rad) < 1e-12
+    np.testing.assert_allclose(f.origin_xy_m, (0.25, 0.0), atol=1e-12)
+
+
+def test_a_prior_with_depths_gives_the_frame_of_its_plan_view():
+    # Route points carrying a depth (N, 3) that varies more than the route's width: the frame is fitted in
+    # the horizontal plane only.
+    rng = np.random.default_rng(2)
+    x = np.linspace(0.0, 40.0, 21)
+    xy = np.column_stack([x, 0.5 * x + rng.normal(0.0, 0.2, x.size)])
+    xyz = np.column_stack([xy, -30.0 - 60.0 * rng.uniform(size=x.size)])
+    flat, deep = CableFrame.from_points(xy), CableFrame.from_points(xyz)
+    assert deep.bearing_rad == flat.bearing_rad
+    assert deep.origin_xy_m == flat.origin_xy_m

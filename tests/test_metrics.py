@@ -215,3 +215,52 @@ def test_a_cable_sample_between_detected_ones_but_off_the_line_splits_the_stretc
     line = np.array([[-1.0, 0.0], [2.0, 0.0]])
     iv = near_polyline_intervals(arc, cable, line, tolerance_m=0.1, spacing_m=0.1)
     np.testing.assert_allclose(iv, [[0.0, 0.15], [0.18, 0.33]], atol=1e-12)
+
+
+def test_first_detection_fraction_on_a_route_under_a_metre_long():
+    from auvsim.metrics import first_detection_fraction
+
+    assert first_detection_fraction(0.4, 0.8) == pytest.approx(0.5)
+
+
+def test_fraction_in_band_of_a_band_centred_off_the_route_line_on_the_cable():
+    from auvsim.metrics import fraction_in_band
+
+    # The cable lies 2 m to port of the route line; a band centred there with sigma 0.5 m holds it all,
+    # one centred 2 m to starboard holds none of it.
+    a = np.arange(0.0, 10.0, 0.1)
+    truth = np.column_stack([a, np.full_like(a, 2.0)])
+    st = np.array([0.0, 10.0])
+    assert fraction_in_band(truth, st, [2.0, 2.0], [0.5, 0.5]) == 1.0
+    assert fraction_in_band(truth, st, [-2.0, -2.0], [0.5, 0.5]) == 0.0
+
+
+def test_nothing_detected_is_an_empty_two_column_interval_set():
+    from auvsim.metrics import near_polyline_intervals
+
+    s = np.arange(0, 10.0001, 0.1)
+    cable = np.column_stack([s, np.zeros_like(s)])
+    for iv in (
+        near_polyline_intervals(s, cable, np.zeros((0, 2)), 0.1),  # no detected points
+        near_polyline_intervals(s[:0], cable[:0], np.array([[1.0, 0.0]]), 0.1),  # no cable samples
+        near_polyline_intervals(s, cable, np.array([[1.0, 5.0], [2.0, 5.0]]), 0.1),  # a line far off the cable
+    ):
+        assert iv.shape == (0, 2)
+        assert union_intervals(np.vstack([iv, [[1.0, 2.0]]])).shape == (1, 2)
+
+
+def test_points_in_a_turned_footprint_are_those_inside_its_rectangle():
+    from auvsim.metrics import points_in_quad
+
+    # A 3 m x 2 m footprint turned by 35 degrees, centred off the origin; either winding.
+    heading = np.radians(35.0)
+    c, s = np.cos(heading), np.sin(heading)
+    rot = np.array([[c, -s], [s, c]])
+    centre = np.array([4.0, -1.5])
+    corners = np.array([[-1.5, -1.0], [1.5, -1.0], [1.5, 1.0], [-1.5, 1.0]]) @ rot.T + centre
+    p = np.random.default_rng(5).uniform(-1.0, 9.0, (4000, 2)) - [0.0, 5.0]
+    local = (p - centre) @ rot  # the points in the footprint's own axes
+    want = (np.abs(local[:, 0]) <= 1.5) & (np.abs(local[:, 1]) <= 1.0)
+    assert 100 < want.sum() < 3900
+    for quad in (corners, corners[::-1]):
+        np.testing.assert_array_equal(points_in_quad(p, quad), want)
