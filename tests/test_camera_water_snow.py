@@ -28,6 +28,7 @@ class PlacedSnow:
         u, v, frac, size = (np.array(x, float) for x in zip(*particles, strict=True))
         self._uniform = [u, v, frac**3]  # the formation takes the cube root (uniform in volume)
         self._size = size
+        self.bounds: list[tuple[float, float]] = []  # the (lo, hi) of each uniform draw, in order
 
     def poisson(self, lam: float) -> int:
         return len(self._size)
@@ -35,6 +36,7 @@ class PlacedSnow:
     def uniform(self, lo: float, hi: float, n: int) -> np.ndarray:
         out = self._uniform.pop(0)
         assert len(out) == n and np.all((lo <= out) & (out <= hi))
+        self.bounds.append((lo, hi))
         return out
 
     def exponential(self, scale: float, n: int) -> np.ndarray:
@@ -57,8 +59,11 @@ def snow_only(particles, depth_m: float = 1.5, lamps=(), daylight=True, camera=C
             camera,
             daylight=daylight,
         )
-        form.rng = PlacedSnow(particles)
+        form.rng = placed = PlacedSnow(particles)
         out.append(form.radiance(rgb, depth).astype(float))
+    # Particle centres may fall anywhere on the frame, edge pixels included (pixel centres at integer u, v),
+    # at any fraction of the way to the seabed.
+    assert placed.bounds == [(-0.5, camera.width_px - 0.5), (-0.5, camera.height_px - 0.5), (0, 1)]
     return out[1] - out[0]
 
 
@@ -177,3 +182,28 @@ def test_the_number_of_particles_follows_the_density_knob():
         mean_blobs[per_frame] = n / frames
     assert mean_blobs[4.0] == pytest.approx(4.0, rel=0.3)
     assert mean_blobs[16.0] == pytest.approx(16.0, rel=0.25)
+
+
+def test_the_fused_camera_frame_with_marine_snow_equals_the_sensor_on_the_radiance():
+    # apply() meters the exposure on the smooth terms plus the snow's light and draws the snow into the
+    # composed frame: the same frame, in the mean, as exposing the radiance image that has the snow in it.
+    lamp = Lamp(np.array([0.0, 0.25, 0.0]), np.array([0.0, 0.0, -1.0]), 2.0, math.radians(55), 10.0)
+    rgb = np.full((120, 160, 3), 10, np.uint8)  # a dark seabed under a snowstorm of 5 mm flakes
+    depth = np.full((120, 160), 1.5, np.float32)
+
+    def form(snow: bool) -> ImageFormation:
+        cfg = WaterConfig(jerlov="3C", marine_snow=snow, marine_snow_per_frame=300, marine_snow_diameter_mm=5.0)
+        return ImageFormation(cfg, Intrinsics.from_config(CAM), [lamp], np.random.default_rng(7), None, CAM)
+
+    plain = form(False).apply(rgb, depth).astype(float)
+    fused = form(True).apply(rgb, depth).astype(float)
+    ref_form = form(True)
+    ref = ref_form.sensor.expose(ref_form.radiance(rgb, depth).copy()).astype(float)
+    # The snow is bright enough to move the exposure: the background darkens under it in both paths.
+    assert np.median(fused) < 0.9 * np.median(plain)
+    np.testing.assert_allclose(np.median(fused, axis=(0, 1)), np.median(ref, axis=(0, 1)), rtol=0.05, atol=1)
+    np.testing.assert_allclose(fused.mean(axis=(0, 1)), ref.mean(axis=(0, 1)), rtol=0.05)
+    spots_fused = (fused - plain).max(axis=-1) > 30
+    spots_ref = (ref - plain).max(axis=-1) > 30
+    assert spots_fused.sum() > 50
+    assert (spots_fused & spots_ref).sum() > 0.8 * spots_ref.sum()  # the same particles, in the same places
