@@ -147,17 +147,23 @@ def test_a_particle_is_sharp_at_the_focus_distance_and_blurs_with_defocus(focus_
     assert min(sig[fracs[1]]) > max(sig[fracs[0]]) > max(sharp)
 
 
-def test_a_particle_at_the_image_border_is_drawn_clipped_not_dropped():
+@pytest.mark.parametrize("edge", ["left", "top"])
+def test_a_particle_at_the_image_border_is_drawn_clipped_not_dropped(edge):
     intr = Intrinsics.from_config(WIDE_OPEN)
-    # The border particle's centre lies outside the first pixel column; its range is made that of the inner
-    # one (it sits a little nearer the lens along the depth), so the two blobs are the same.
-    u_in, u_edge, frac = intr.cx + 0.1, -0.4, 0.3
-    frac_edge = frac * math.hypot(1, (u_in - intr.cx) / intr.fx) / math.hypot(1, (u_edge - intr.cx) / intr.fx)
-    inside = snow_only([(u_in, intr.cy, frac, 1.0)], 1.5, camera=WIDE_OPEN)
-    border = snow_only([(u_edge, intr.cy, frac_edge, 1.0)], 1.5, camera=WIDE_OPEN)
+    # The border particle's centre lies outside the first pixel column (row); its range is made that of the
+    # inner one (it sits a little nearer the lens along the depth), so the two blobs are the same.
+    centre, f = (intr.cx, intr.fx) if edge == "left" else (intr.cy, intr.fy)
+    at_in, at_edge, frac = centre + 0.1, -0.4, 0.3
+    frac_edge = frac * math.hypot(1, (at_in - centre) / f) / math.hypot(1, (at_edge - centre) / f)
+    if edge == "left":
+        inside = snow_only([(at_in, intr.cy, frac, 1.0)], 1.5, camera=WIDE_OPEN)
+        border = snow_only([(at_edge, intr.cy, frac_edge, 1.0)], 1.5, camera=WIDE_OPEN)
+    else:  # rows as columns, so that the checks below read the same
+        inside = snow_only([(intr.cx, at_in, frac, 1.0)], 1.5, camera=WIDE_OPEN).transpose(1, 0, 2)
+        border = snow_only([(intr.cx, at_edge, frac_edge, 1.0)], 1.5, camera=WIDE_OPEN).transpose(1, 0, 2)
     cols = np.flatnonzero(inside.sum(axis=(0, 2)) > 0)
     assert cols.max() - cols.min() > 10  # a blob several pixels wide
-    c0 = round(u_in)  # the column whose offset from the centre matches the border particle's column 0
+    c0 = round(at_in)  # the column whose offset from the centre matches the border particle's column 0
     right = inside[:, c0 : cols.max() + 1]
     np.testing.assert_allclose(border[:, : right.shape[1]], right, rtol=1e-3, atol=1e-6 * right.max())
     assert border[:, right.shape[1] :].max() == 0
