@@ -11,6 +11,12 @@ Action (one number in [-1, 1]): the heading of this frame's guidance leg, `actio
   along axis (counter-clockwise; 0 follows the route ahead, +-1 turns back); the leg runs `leg_length_m` from the
   estimated position. `info["planner_action"]` is the mission planner's own next leg as such a heading (the
   direction from the vehicle to the planner's leg end: for planner-driven or imitation runs).
+Action repeat (`action_repeat = k`, default 1): one env step holds the action's leg, laid out from the estimated
+  position at the step's start, for k camera frames (a planner leg spans several frames anyway); the reward and
+  its terms are summed over those frames, the observation is the last frame's, and `info["frames"]` says how
+  many ran (fewer when the episode ends inside the step). The frame skip of Atari-style RL setups (Mnih et al.
+  2015, "Human-level control through deep reinforcement learning", Nature 518: k = 4); a policy then decides
+  every k seconds instead of every second.
 Reward: `observed_m` - `time_cost_m`, both in cable metres. `observed_m` is the growth of eq. (3)'s numerator
   this frame: exposed cable newly inside a captured true footprint, main pass, from the first true detection on.
   `time_cost_m = time_cost_m_per_s * frame period`; by default 0.1 x the vehicle's speed per second (a vehicle
@@ -63,6 +69,7 @@ class CableSearchEnv(gym.Env):
         band_ahead_m: float = 30.0,
         leg_length_m: float = 30.0,
         time_cost_m_per_s: float | None = None,
+        action_repeat: int = 1,
     ) -> None:
         if config is not None and (config_path is not None or sets):
             raise ValueError("CableSearchEnv: give either config or config_path / sets, not both")
@@ -71,6 +78,9 @@ class CableSearchEnv(gym.Env):
             raise ValueError(f"CableSearchEnv: band_stations = {band_stations} (>= 2) over a non-empty along span")
         if not leg_length_m > 0:
             raise ValueError(f"CableSearchEnv: leg_length_m = {leg_length_m!r} (must be > 0)")
+        if isinstance(action_repeat, bool) or not isinstance(action_repeat, int | np.integer) or action_repeat < 1:
+            raise ValueError(f"CableSearchEnv: action_repeat = {action_repeat!r} (an integer >= 1 frames)")
+        self.action_repeat = int(action_repeat)
         speed = cfg.vehicle.speed_mps
         self.time_cost_m_per_s = 0.1 * speed if time_cost_m_per_s is None else float(time_cost_m_per_s)
         if not self.time_cost_m_per_s >= 0:
@@ -99,19 +109,26 @@ class CableSearchEnv(gym.Env):
         if self._last is None:
             raise RuntimeError("CableSearchEnv.step before reset")
         a = float(np.clip(np.asarray(action, dtype=float).reshape(-1)[0], -1.0, 1.0))
-        res = self.mission.step(self.action_to_command(a, self._last))
+        command = self.action_to_command(a, self._last)
+        numerator_before = self._numerator_m
+        frames = 0
+        for _ in range(self.action_repeat):
+            res = self.mission.step(command)
+            frames += 1
+            self._last = res.observation
+            if not res.returning and len(res.seen_m):
+                self._observed = union_intervals(np.vstack([self._observed, res.seen_m]))
+            if res.done:
+                break
         obs = res.observation
-        self._last = obs
-        if not res.returning and len(res.seen_m):
-            self._observed = union_intervals(np.vstack([self._observed, res.seen_m]))
         first = self.mission.log.first_observation_m
         if first is not None:
             numerator = total_length(intersect_intervals(self._observed, [[first, self.mission.route.length_m]]))
         else:
             numerator = 0.0
         terms = {
-            "observed_m": float(numerator - self._numerator_m),
-            "time_cost_m": -self.time_cost_m_per_s * self.mission.frame_dt_s,
+            "observed_m": float(numerator - numerator_before),
+            "time_cost_m": -self.time_cost_m_per_s * self.mission.frame_dt_s * frames,
         }
         self._numerator_m = numerator
         reward = float(sum(terms.values()))
@@ -122,6 +139,7 @@ class CableSearchEnv(gym.Env):
             "mode": obs.mode,
             "end_status": res.end_status,
             "eq3_numerator_m": numerator,
+            "frames": frames,
         }
         return self._features(obs), reward, bool(res.terminated), bool(res.truncated), info
 
