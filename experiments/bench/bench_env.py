@@ -36,6 +36,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 
 from auvsim.config import load_config
+from auvsim.errors import UserError
 
 CONFIGS = ("batched", "batched_repeat4", "async", "async_maxconc", "async_forkserver", "missions_grouped")
 
@@ -192,7 +193,10 @@ def main(argv: list[str] | None = None) -> None:
     if unknown or not configs:
         ap.error(f"--configs = {args.configs!r}: accepted are {', '.join(CONFIGS)}")
     sets = ["route.path=3", "detector.kind=oracle", *args.set]
-    load_config(None, sets)  # a bad --set fails here, in one line, before any process starts
+    try:
+        load_config(None, sets)  # a bad --set fails here, in one line, before any process starts
+    except UserError as exc:
+        ap.error(str(exc))
     out = {
         "envs": args.envs,
         "frames_each": args.frames,
