@@ -1,6 +1,7 @@
 """BatchedVectorEnv: the same results as Gymnasium's vector envs and single envs, autoreset, errors, worker life."""
 
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -139,8 +140,9 @@ def test_disabled_autoreset_with_a_reset_mask(sets):
     _assert_same_infos(i_ref, i_got)
     assert list(i_got["_mission_seed"]) == [True, False]
     with pytest.raises(ValueError, match="reset_mask"):
-        with make_vec(2, n_workers=1, sets=sets) as v:
-            v.reset(options={"reset_mask": np.zeros(2, bool)})
+        with make_vec(1, sets=sets) as v:  # one environment is a vector env too
+            assert v.n_workers == 1
+            v.reset(options={"reset_mask": np.zeros(1, bool)})
 
 
 def test_worker_errors_reach_the_caller_and_the_env_stays_usable(sets):
@@ -151,6 +153,34 @@ def test_worker_errors_reach_the_caller_and_the_env_stays_usable(sets):
     obs, _ = venv.reset(seed=0)
     assert obs.shape == (2, 41)
     venv.close()
+
+
+def _refuse_to_build():
+    raise OSError("no scene for this worker")
+
+
+def test_a_worker_that_cannot_build_its_envs_fails_the_constructor(sets):
+    """The parent builds env 0 for the spaces; env 1 fails in its worker: the error reaches the caller."""
+    before = {p.pid for p in multiprocessing.active_children()}
+    with pytest.raises(OSError, match="no scene") as err:
+        BatchedVectorEnv([lambda: CableSearchEnv(sets=sets), _refuse_to_build], n_workers=2)
+    assert any("worker 1" in note for note in err.value.__notes__)
+    assert {p.pid for p in multiprocessing.active_children()} <= before  # none left running
+
+
+def test_environments_with_different_spaces_are_refused(sets):
+    with pytest.raises(RuntimeError, match="spaces differ"):
+        BatchedVectorEnv(
+            [lambda: CableSearchEnv(sets=sets), lambda: CableSearchEnv(sets=sets, band_stations=4)], n_workers=2
+        )
+    with pytest.raises(RuntimeError, match="spaces differ"):  # the same observations, another action space
+        BatchedVectorEnv([lambda: CableSearchEnv(sets=sets), lambda: _WideActions(sets)], n_workers=2)
+
+
+class _WideActions(CableSearchEnv):
+    def __init__(self, sets):
+        super().__init__(sets=sets)
+        self.action_space = gym.spaces.Box(-2.0, 2.0, (1,), np.float32)
 
 
 def test_bad_arguments_are_refused_in_one_line(sets):

@@ -219,7 +219,6 @@ class BatchedVectorEnv(VectorEnv):
         self._observations = read_from_shared_memory(self.single_observation_space, self._obs_buffer, n=n_envs)
         self._pipes: list[Any] = []
         self.processes: list[Any] = []
-        self._autoreset_envs = np.zeros(n_envs, np.bool_)
         owner = os.getpid()
         try:
             for w, group in enumerate(self._groups):
@@ -271,7 +270,9 @@ class BatchedVectorEnv(VectorEnv):
                 try:
                     answers[w] = pipe.recv()
                 except EOFError:
+                    self.processes[w].join(5)
                     code = self.processes[w].exitcode
+                    self.close(terminate=True)  # the other workers' answers are out of step now
                     raise RuntimeError(f"BatchedVectorEnv: worker {w} exited (exit code {code})") from None
                 pending.remove(pipe)
         for w, (payload, ok) in enumerate(answers):
@@ -322,7 +323,6 @@ class BatchedVectorEnv(VectorEnv):
         for pipe, group in zip(self._pipes, self._groups, strict=True):
             pipe.send(("reset", ([seeds[i] for i in group], options, [bool(mask[i]) for i in group])))
         infos = merge_infos(self._gather())
-        self._autoreset_envs[mask] = False
         return self._obs(), infos
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
@@ -340,7 +340,6 @@ class BatchedVectorEnv(VectorEnv):
         flags = np.concatenate([f for f, _ in answers], axis=1)
         infos = merge_infos([i for _, i in answers])
         terminations, truncations = flags[1].astype(np.bool_), flags[2].astype(np.bool_)
-        self._autoreset_envs = terminations | truncations
         return self._obs(), flags[0].copy(), terminations, truncations, infos
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
