@@ -124,6 +124,10 @@ def test_bad_arguments_are_refused(sets):
         CableSearchEnv(sets=sets, band_stations=1)
     with pytest.raises(ValueError, match="time_cost"):
         CableSearchEnv(sets=sets, time_cost_m_per_s=-1.0)
+    for bad in (0, True, 2.5):  # a bool or a fraction of a frame is no frame count
+        with pytest.raises(ValueError, match="action_repeat"):
+            CableSearchEnv(sets=sets, action_repeat=bad)
+    assert CableSearchEnv(sets=sets, band_stations=2).observation_space.shape == (2 * 2 + 9,)  # the fewest accepted
     from auvsim.config import load_config
 
     with pytest.raises(ValueError, match="not both"):
