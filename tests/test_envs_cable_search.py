@@ -112,8 +112,22 @@ def test_observation_describes_the_band_around_the_vehicle(sets):
         obs[4:8], np.interp(an[0] + np.arange(4.0), post.along_m, post.bound_3sigma_m), atol=1e-5
     )
     assert obs[8] == pytest.approx(0.0, abs=0.05) and obs[10] == pytest.approx(1.0, abs=1e-3)  # start, along the axis
+    cov = m.vehicle.nav().position_cov_m2
+    assert obs[8 + 6] == pytest.approx(np.sqrt(np.trace(cov)), rel=1e-5)  # 1-sigma horizontal position [m]
     _, r, *_, info = env.step(np.array([0.0], np.float32))
     assert r == info["reward_terms"]["observed_m"]  # no time cost when it is set to 0
+    env.close()
+
+
+def test_actions_outside_the_box_are_clipped_and_time_cost_scales_with_the_frame_period(sets):
+    env = CableSearchEnv(sets=[*sets, "camera.rate_hz=2"])
+    runs = []
+    for a in (3.0, 1.0):
+        env.reset(seed=2)
+        runs.append([env.step(np.array([a], np.float32)) for _ in range(3)])
+    for (o_far, r_far, *_), (o_edge, r_edge, *_) in zip(*runs, strict=True):
+        assert np.array_equal(o_far, o_edge) and r_far == r_edge
+    assert runs[0][0][4]["reward_terms"]["time_cost_m"] == pytest.approx(-0.1 * 0.25 * 0.5)  # 2 Hz frames
     env.close()
 
 
