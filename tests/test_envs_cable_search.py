@@ -122,11 +122,12 @@ def test_observation_describes_the_band_around_the_vehicle(sets):
 def test_actions_outside_the_box_are_clipped_and_time_cost_scales_with_the_frame_period(sets):
     env = CableSearchEnv(sets=[*sets, "camera.rate_hz=2"])
     runs = []
-    for a in (3.0, 1.0):
+    for a in (3.0, 1.0, -3.0, -1.0):
         env.reset(seed=2)
         runs.append([env.step(np.array([a], np.float32)) for _ in range(3)])
-    for (o_far, r_far, *_), (o_edge, r_edge, *_) in zip(*runs, strict=True):
-        assert np.array_equal(o_far, o_edge) and r_far == r_edge
+    for far, edge in ((runs[0], runs[1]), (runs[2], runs[3])):
+        for (o_far, r_far, *_), (o_edge, r_edge, *_) in zip(far, edge, strict=True):
+            assert np.array_equal(o_far, o_edge) and r_far == r_edge
     assert runs[0][0][4]["reward_terms"]["time_cost_m"] == pytest.approx(-0.1 * 0.25 * 0.5)  # 2 Hz frames
     env.close()
 
