@@ -274,3 +274,38 @@ def test_nav_error_tally_gives_end_rms_and_the_cable_normal_component():
     r90 = tally.results(np.pi / 2)  # cable along north: the normal is west
     assert r90["nav_error_normal_end_m"] == pytest.approx(0.0, abs=1e-12)
     assert r90["nav_error_mapper_normal_end_m"] == pytest.approx(1.0)
+
+
+def test_a_station_seen_from_a_later_pose_is_as_uncertain_as_the_random_walk_travelled_to_it():
+    # The white part of the pose chain is a random walk: nav_drift_frac * sqrt(d) over d metres between poses.
+    # A bias prior of ~5e-6 rad (heading share 1e-6) keeps the bias terms out (2 mm over 400 m); a prior bad in
+    # shape (2 m local sigma, 5 m correlation) keeps the two sightings, 300 m apart, from informing each other;
+    # the navigation reports only its start fix's covariance, so the floor it puts on a station stays below.
+    var0_m2, det_sigma_m = 0.02**2, 0.05
+    a = np.arange(0.0, 501.0, 1.0)
+    pts = np.column_stack([a, np.full_like(a, 1.5)])
+    prior = PriorMap(
+        pts, np.full(len(a), 2.0), CableFrame.from_points(pts), "high", 1.5, 6.0, 1.0, np.full(len(a), 2.0), 5.0
+    )
+    m = CableMapper(prior, _cfg("heading", nav_heading_share=1e-6))
+
+    def nav(d_m: float) -> NavEstimate:
+        pos = np.array([d_m, 0.0, -50.0])
+        return NavEstimate(d_m, pos, np.zeros(3), np.zeros(3), 1.5, 48.5, var0_m2 * np.eye(2), d_m)
+
+    m.update(nav(0.0))  # the chain's first pose: the start, with the start fix's covariance
+    sight_m = np.array([100.0, 400.0])
+    for d in sight_m:
+        n = nav(float(d))
+        obs = CableObservation(d, np.array([[d, 0.0]]), (det_sigma_m**2 * np.eye(2))[None], n.position_cov_m2)
+        m.add_observation(obs, n)
+        m.update(n)
+    along = m.frame.to_cable(np.column_stack([sight_m, np.zeros(2)]))[:, 0]
+    idx = np.rint((along - m.along_m[0]) / m.h_m).astype(int)
+    assert m.observed[idx].all() and m.observed.sum() == 2
+    var_m2 = m.posterior().normal_sigma_m[idx] ** 2
+    # Station variance = start fix + detection + f**2 * d (walked from the start), to within 2 %.
+    walk_m2 = var_m2 - var0_m2 - det_sigma_m**2
+    assert walk_m2 == pytest.approx(DRIFT_FRAC**2 * sight_m, rel=0.02)
+    # Between the sightings: it grows by f**2 * 300 m, i.e. a sigma of f * sqrt(300 m) = 8.7 cm.
+    assert np.sqrt(var_m2[1] - var_m2[0]) == pytest.approx(DRIFT_FRAC * np.sqrt(300.0), rel=0.02)
