@@ -273,6 +273,29 @@ class CameraRenderer:
         self._rgb = np.empty((h, w, 3), np.uint8)
         self._zbuf = np.empty((h, w), np.float32)
 
+    def set_model(self, model: mujoco.MjModel) -> None:
+        """Draw `model` from now on (a scene tile rebuilt with the same vehicle, lights and textures).
+
+        The GL context and the image formation (its noise stream included) carry on; the model's meshes and
+        textures are uploaded again (a new MjrContext) and its camera gets the configured intrinsics.
+        """
+        if self._mjr is None or self._ctx is None:
+            raise RuntimeError("CameraRenderer used after close()")
+        self._ctx.make_current()
+        self._mjr.free()
+        self.model = model
+        configure_camera(model, self.cfg, self.camera_name)
+        self.cam_id = _camera_id(model, self.camera_name)
+        self._cam.fixedcamid = self.cam_id
+        shadow_names = {"none": [], "one": [lp.name for lp in self.lamps[:1]], "all": [lp.name for lp in self.lamps]}
+        self._shadow_ids = {int(model.light(n).id) for n in shadow_names[self.cfg.lamp_shadows]}
+        self._day_id = self._light_id(DAYLIGHT_NAME) if self._day_id >= 0 else -1
+        model.vis.quality.shadowsize = int(self.cfg.shadow_map_px)
+        self._mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._mjr)
+        self._mjr.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom + 100))
+
     def __enter__(self) -> CameraRenderer:
         return self
 

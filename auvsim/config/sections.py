@@ -132,6 +132,13 @@ class SceneConfig:
         [0.05, 0.07, 0.08], lo=0.0, hi=1.0, length=3, doc="downwelling ambient light of shallow routes"
     )
     cull_radius_m: float = knob(40.0, lo=1.0, hi=10000.0, doc="Scene.cull: hide cable chunks farther than this")
+    tile_length_m: float = knob(
+        100.0,
+        lo=0.0,
+        hi=100000.0,
+        doc="missions render from a model of this much route (along the truth frame, m) plus the far clip "
+        "distance either side, rebuilt as the vehicle moves on (auvsim.scene.tiles); 0: one model of the whole scene",
+    )
     clutter: str = knob(
         "typical",
         choices=("none", "light", "typical", "heavy"),

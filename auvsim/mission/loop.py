@@ -108,7 +108,14 @@ class Mission(MissionScoring):
         self.render = needs_images if render is None else render
         # The scene draws from scene.seed only (run.seed just places qpos0, which reset overrides). Clutter is
         # seen by the camera and felt by the cable tracker (metal debris); a mission with neither skips it.
-        self.scene = build_scene(self.route, cfg, clutter=self.render or cfg.tracker.use != "off")
+        with_clutter = self.render or cfg.tracker.use != "off"
+        if cfg.scene.tile_length_m > 0:
+            from auvsim.scene.tiles import TiledScene
+
+            # Truth whole, render model per tile near the camera (none at all if nothing renders): flat in length.
+            self.scene = TiledScene(self.route, cfg, clutter=with_clutter)
+        else:
+            self.scene = build_scene(self.route, cfg, clutter=with_clutter)
         # Physics steps the vehicle-only model (flat cost in route length); the render model follows by `sync`.
         self.phys_model, self.phys_data = self.scene.physics_model, self.scene.physics_data
         self.params = VehicleParams.load(_resolve_model(cfg.vehicle.model))
@@ -126,8 +133,6 @@ class Mission(MissionScoring):
 
     def reset(self, seed: int | None = None) -> MissionObservation:
         """Start the mission again (with `run.seed = seed` when given); returns the first observation."""
-        import mujoco
-
         from auvsim.camera.render import camera_mount
         from auvsim.mapping import CableMapper
         from auvsim.perception import make_detector
@@ -139,8 +144,7 @@ class Mission(MissionScoring):
         cfg = self.cfg
         self.close()
         if not self._fresh_data:
-            mujoco.mj_resetData(self.scene.model, self.scene.data)
-            mujoco.mj_resetData(self.phys_model, self.phys_data)
+            self.scene.reset_data()
         self._fresh_data = False
         self.prior: PriorMap = make_prior(self.route, cfg.displacement, seed=cfg.run.seed)
         rng_nav = np.random.default_rng([cfg.run.seed, cfg.displacement.trial, 1])
@@ -257,6 +261,8 @@ class Mission(MissionScoring):
             # the frame (a mound shows with its chunk, so the cable never looks unburied).
             radius_m = self.scene.clutter_radius_m(cam_alt)
             self.scene.cull(cam_xyz[:2], radius_m, radius_m)
+            if self.renderer.model is not self.scene.model:
+                self.renderer.set_model(self.scene.model)  # the camera moved into a new tile
             cam_frame = self.renderer.render(self.scene.data, truth.t_s, true_pose)
         else:
             cam_frame = CameraFrame(truth.t_s, None, None, None, true_pose)

@@ -14,8 +14,8 @@ from auvsim.config import Config, SceneConfig
 from auvsim.errors import ConfigError, UserError
 from auvsim.routes import Route, make_prior
 from auvsim.scene.cable import (
-    CableMeshes,
     CableProfile,
+    cable_profile,
     cable_texcoords,
     cached_cable_meshes,
     mound_meshes,
@@ -60,6 +60,7 @@ class Scene:
     mound_geom_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # mound geoms
     mound_chunk: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # cable chunk of each mound geom
     clutter_margin_m: float = 1.0
+    clutter_index: np.ndarray | None = None  # (G,) index into `clutter`'s geom arrays of each clutter geom; None: all
     clutter_cache_hit: bool = False
     vehicle_body: str = VEHICLE_PREFIX + "auv"
     camera_name: str = VEHICLE_PREFIX + "camera"
@@ -93,6 +94,12 @@ class Scene:
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
         mujoco.mj_camlight(self.model, d)
+
+    def reset_data(self) -> None:
+        """Reset the render data and the physics data to qpos0."""
+        mujoco.mj_resetData(self.model, self.data)
+        if self.physics_data is not None and self.physics_data is not self.data:
+            mujoco.mj_resetData(self.physics_model, self.physics_data)
 
     def terrain_height_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """z of the terrain surface as rendered (ENU metres); outside the terrain the nearest edge."""
@@ -142,8 +149,9 @@ class Scene:
         """
         if self.clutter is None or not len(self.clutter_geom_ids):
             return 0
-        dist = np.linalg.norm(self.clutter.geom_centre_xy - np.asarray(camera_xy_enu_m, float)[:2], axis=1)
-        near = dist <= radius_m + self.clutter.geom_radius_m
+        sel = slice(None) if self.clutter_index is None else self.clutter_index
+        dist = np.linalg.norm(self.clutter.geom_centre_xy[sel] - np.asarray(camera_xy_enu_m, float)[:2], axis=1)
+        near = dist <= radius_m + self.clutter.geom_radius_m[sel]
         self.model.geom_group[self.clutter_geom_ids] = np.where(near, CLUTTER_GROUP, HIDDEN_GROUP)
         return int(near.sum())
 
@@ -236,13 +244,27 @@ def _add_visual_geom(spec: mujoco.MjSpec, name: str, meshname: str, material: st
     )
 
 
-def _add_terrain(spec: mujoco.MjSpec, terrain: TerrainGrid, route: Route, sc: SceneConfig) -> np.ndarray:
+def terrain_texture(route: Route, sc: SceneConfig) -> np.ndarray:
+    """The scene's sediment texture tile (seeded by scene.seed: every tile of a route draws the same one)."""
     ripple = ripple_field(route.seabed)
-    tile_m = sc.texture_ripple_periods * ripple.wavelength_m
     rng = np.random.default_rng([sc.seed, 0x5ED1])
-    img = sediment_texture(
+    return sediment_texture(
         ripple, sc.texture_ripple_periods, sc.texture_size_px, rng, tuple(_rgb("scene.terrain_rgb", sc.terrain_rgb, 3))
     )
+
+
+def _add_terrain(
+    spec: mujoco.MjSpec,
+    terrain: TerrainGrid,
+    route: Route,
+    sc: SceneConfig,
+    rows: tuple[int, int] | None = None,
+    img: np.ndarray | None = None,
+) -> np.ndarray:
+    """The terrain mesh, whole or grid rows `rows` = (r0, r1) inclusive only (the same vertices, sliced)."""
+    ripple = ripple_field(route.seabed)
+    tile_m = sc.texture_ripple_periods * ripple.wavelength_m
+    img = terrain_texture(route, sc) if img is None else img
     tex = spec.add_texture(
         name="sediment", type=mujoco.mjtTexture.mjTEXTURE_2D, width=img.shape[1], height=img.shape[0], nchannel=3
     )
@@ -250,9 +272,15 @@ def _add_terrain(spec: mujoco.MjSpec, terrain: TerrainGrid, route: Route, sc: Sc
     mat = spec.add_material(name="sediment", specular=0.05, shininess=0.05, reflectance=0.0, texuniform=False)
     mat.texrepeat = [1.0, 1.0]
     mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = "sediment"
-    verts = terrain.vertices_enu_m()
+    verts, normals, faces = terrain.vertices_enu_m(), terrain.normals_enu(), terrain.faces()
+    if rows is not None:
+        na, nn = terrain.shape
+        r0, r1 = max(0, rows[0]), min(na - 1, rows[1])
+        verts = verts.reshape(na, nn, 3)[r0 : r1 + 1].reshape(-1, 3)
+        normals = normals.reshape(na, nn, 3)[r0 : r1 + 1].reshape(-1, 3)
+        faces = TerrainGrid(terrain.frame, 0.0, 0.0, 1.0, 1.0, np.zeros((r1 - r0 + 1, nn))).faces()
     texcoords = ripple_texcoords(verts[:, :2], ripple, tile_m)
-    _add_visual_mesh(spec, "terrain", verts, terrain.normals_enu(), texcoords, terrain.faces())
+    _add_visual_mesh(spec, "terrain", verts, normals, texcoords, faces)
     _add_visual_geom(spec, "terrain", "terrain", "sediment", 0)
     return img
 
@@ -284,9 +312,8 @@ def cable_texture(sc: SceneConfig, fouling: float, rng: np.random.Generator) -> 
     return (np.clip(img, 0.0, 1.0) * 255).astype(np.uint8)
 
 
-def _add_cable(
-    spec: mujoco.MjSpec, meshes: CableMeshes, profile: CableProfile, sc: SceneConfig, fouling: float
-) -> list[str]:
+def _add_cable(spec: mujoco.MjSpec, chunks, sc: SceneConfig, fouling: float) -> list[str]:
+    """Cable chunk meshes `chunks` = iterable of (chunk index, vertices, normals, texcoords, faces)."""
     img = cable_texture(sc, fouling, np.random.default_rng([sc.seed, 0xF0C1]))
     tex = spec.add_texture(
         name="cable", type=mujoco.mjtTexture.mjTEXTURE_2D, width=img.shape[1], height=img.shape[0], nchannel=3
@@ -302,23 +329,25 @@ def _add_cable(
         texuniform=False,
     )
     mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = "cable"
-    tcs = cable_texcoords(profile, sc, CABLE_TEXTURE_TILE_M)
     names = []
-    for i, (v, n, f) in enumerate(zip(meshes.vertices, meshes.normals, meshes.faces, strict=True)):
+    for i, v, n, tc, f in chunks:
         name = f"cable_{i:03d}"
-        _add_visual_mesh(spec, name, v, n, tcs[i], f)
+        _add_visual_mesh(spec, name, v, n, tc, f)
         _add_visual_geom(spec, name, name, "cable", CABLE_GROUP)
         names.append(name)
     return names
 
 
-def _add_mounds(
-    spec: mujoco.MjSpec, profile: CableProfile, terrain: TerrainGrid, route: Route, sc: SceneConfig
-) -> tuple[list[str], list[int]]:
+def scene_mound_meshes(profile: CableProfile, terrain: TerrainGrid, route: Route, sc: SceneConfig) -> list:
+    """`mound_meshes` with the sediment texture's coordinates: (chunk index, vertices, normals, texcoords, faces)."""
     ripple = ripple_field(route.seabed)
     tile_m = sc.texture_ripple_periods * ripple.wavelength_m
+    return mound_meshes(profile, terrain, sc, lambda xy: ripple_texcoords(xy, ripple, tile_m))
+
+
+def _add_mounds(spec: mujoco.MjSpec, mounds: list) -> tuple[list[str], list[int]]:
     names, chunks = [], []
-    for ci, v, n, t, f in mound_meshes(profile, terrain, sc, lambda xy: ripple_texcoords(xy, ripple, tile_m)):
+    for ci, v, n, t, f in mounds:
         name = f"mound_{ci:03d}"
         _add_visual_mesh(spec, name, v, n, t, f)
         _add_visual_geom(spec, name, name, "sediment", CLUTTER_GROUP)
@@ -327,7 +356,8 @@ def _add_mounds(
     return names, chunks
 
 
-def _add_clutter(spec: mujoco.MjSpec, clutter: Clutter) -> list[str]:
+def _add_clutter(spec: mujoco.MjSpec, clutter: Clutter, geoms: np.ndarray | None = None) -> list[str]:
+    """The clutter's textures and materials, and its geoms `geoms` (default all) with the meshes they place."""
     for name, img in clutter.textures.items():
         tex = spec.add_texture(
             name=name, type=mujoco.mjtTexture.mjTEXTURE_2D, width=img.shape[1], height=img.shape[0], nchannel=3
@@ -337,10 +367,15 @@ def _add_clutter(spec: mujoco.MjSpec, clutter: Clutter) -> list[str]:
         mat = spec.add_material(name=name, rgba=list(rgba), specular=0.05, shininess=0.1, texuniform=False)
         if texname:
             mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = texname
-    for m in clutter.meshes:
+    sel = np.arange(len(clutter.geom_mesh)) if geoms is None else np.sort(np.asarray(geoms, int))
+    used = np.zeros(len(clutter.meshes), bool)
+    used[clutter.geom_mesh[sel]] = True
+    for mi in np.flatnonzero(used) if geoms is not None else range(len(clutter.meshes)):
+        m = clutter.meshes[int(mi)]
         _add_visual_mesh(spec, m.name, m.vertices, m.normals, m.texcoords, m.faces)
     names = []
-    for g, (mi, pos, quat) in enumerate(zip(clutter.geom_mesh, clutter.geom_pos, clutter.geom_quat, strict=True)):
+    for g in sel:
+        mi, pos, quat = clutter.geom_mesh[g], clutter.geom_pos[g], clutter.geom_quat[g]
         m = clutter.meshes[int(mi)]
         name = f"clutter_{g:05d}"
         _add_visual_geom(spec, name, m.name, m.material, CLUTTER_GROUP, pos=pos.tolist(), quat=quat.tolist())
@@ -416,20 +451,40 @@ def physics_spec(
     return spec
 
 
-def build_scene(
-    route: Route, cfg: Config, *, cache_dir: Path | None = Path("cable_meshes"), clutter: bool = True
-) -> Scene:
-    """Build and compile the scene for `route`; cable meshes come from `cache_dir` when cached (None: no cache).
+@dataclass
+class SceneSource:
+    """What every render model of a route is assembled from: truth geometry, clutter and the physics model.
 
-    `clutter=False` leaves the clutter out (for runs that never render, e.g. oracle missions: it only costs
-    build time then); the cable's fouling still follows the clutter preset, so the cable looks the same.
+    Built once per route; holds no mesh of the cable and no compiled render model (those are O(route
+    length): `build_scene` assembles them whole, `auvsim.scene.tiles` per tile near the vehicle).
     """
-    sc = cfg.scene
-    terrain = build_terrain(route, sc)
-    meshes, profile, hit = cached_cable_meshes(route, terrain, sc, sc.seed, cache_dir)
 
-    spec = _new_spec(f"auvsim_{route.name}", cfg)
-    img = _add_terrain(spec, terrain, route, sc)
+    route: Route
+    cfg: Config
+    terrain: TerrainGrid
+    profile: CableProfile
+    clutter: Clutter | None
+    clutter_hit: bool
+    fouling: float
+    start_xy: np.ndarray
+    heading_rad: float
+    physics_model: mujoco.MjModel
+    physics_data: mujoco.MjData
+
+
+def scene_source(
+    route: Route,
+    cfg: Config,
+    *,
+    clutter: bool = True,
+    cache_dir: Path | None = None,
+    terrain: TerrainGrid | None = None,
+    profile: CableProfile | None = None,
+) -> SceneSource:
+    """Terrain, cable profile, clutter (when `clutter`) and the vehicle-only physics model of `route`."""
+    sc = cfg.scene
+    terrain = build_terrain(route, sc) if terrain is None else terrain
+    profile = cable_profile(route, terrain, sc, sc.seed) if profile is None else profile
     shallow = route.depth_m < sc.shallow_depth_m
     clutter_dir = None if cache_dir is None else Path(cache_dir) / "clutter"
     if clutter:
@@ -438,13 +493,41 @@ def build_scene(
     else:
         clut, clutter_hit = None, False
         fouling = resolve_densities(sc, shallow).cable_fouling
-    cable_names = _add_cable(spec, meshes, profile, sc, fouling)
-    mound_names, mound_chunks = _add_mounds(spec, profile, terrain, route, sc)
-    clutter_names = _add_clutter(spec, clut) if clut is not None else []
-    _add_lights(spec, route, sc)
-
     start_xy, heading = _start_pose(route, cfg)
-    _attach_vehicle(spec, cfg, terrain, start_xy, heading)
+    physics_model = physics_spec(route, cfg, terrain, start_xy, heading).compile()
+    physics_data = mujoco.MjData(physics_model)
+    mujoco.mj_forward(physics_model, physics_data)
+    return SceneSource(
+        route, cfg, terrain, profile, clut, clutter_hit, fouling, start_xy, heading, physics_model, physics_data
+    )
+
+
+def render_scene(
+    src: SceneSource,
+    cable_chunks: list,
+    chunk_arc_m: np.ndarray,
+    mounds: list,
+    *,
+    terrain_rows: tuple[int, int] | None = None,
+    clutter_geoms: np.ndarray | None = None,
+    texture_rgb: np.ndarray | None = None,
+    cache_hit: bool = False,
+) -> Scene:
+    """Compile the render model of `src` holding the given cable chunks, mounds, terrain rows and clutter geoms.
+
+    `cable_chunks`: (chunk index, vertices, normals, texcoords, faces) per chunk, `chunk_arc_m` their arc ranges;
+    `mounds`: `scene_mound_meshes` entries of those chunks. None for rows / geoms means all of them.
+    Clip planes and extent are the whole terrain's whatever the subset, so a subset draws the same pixels.
+    """
+    route, cfg, terrain, sc = src.route, src.cfg, src.terrain, src.cfg.scene
+    spec = _new_spec(f"auvsim_{route.name}", cfg)
+    img = _add_terrain(spec, terrain, route, sc, terrain_rows, texture_rgb)
+    cable_names = _add_cable(spec, cable_chunks, sc, src.fouling)
+    mound_names, mound_chunks = _add_mounds(spec, mounds)
+    clut = src.clutter
+    clutter_names = _add_clutter(spec, clut, clutter_geoms) if clut is not None else []
+    _add_lights(spec, route, sc)
+    _attach_vehicle(spec, cfg, terrain, src.start_xy, src.heading_rad)
 
     la, ln = terrain.extent_m
     # Fixing the extent makes the clip planes absolute: MuJoCo scales znear/zfar by it.
@@ -460,45 +543,67 @@ def build_scene(
 
     model = spec.compile()
     data = mujoco.MjData(model)
-    physics_model = physics_spec(route, cfg, terrain, start_xy, heading).compile()
-    physics_data = mujoco.MjData(physics_model)
-    if physics_model.nq != model.nq or physics_model.nv != model.nv:
+    if src.physics_model.nq != model.nq or src.physics_model.nv != model.nv:
         raise AssertionError("the physics model must hold exactly the render model's degrees of freedom")
-    ids = np.array([model.geom(n).id for n in cable_names], dtype=np.int32)
-    mound_ids = np.array([model.geom(n).id for n in mound_names], dtype=np.int32)
+    ids = _geom_ids(model, cable_names)
+    mound_ids = _geom_ids(model, mound_names)
     clutter_ids = _geom_ids(model, clutter_names)
     geom_class = np.zeros(model.ngeom, np.int16)
     geom_class[model.geom_bodyid != 0] = CLASS_ID["vehicle"]
     geom_class[ids] = CLASS_ID["cable"]
     geom_class[mound_ids] = CLASS_ID["sediment_mound"]
-    if clut is not None:
-        geom_class[clutter_ids] = clut.geom_class
+    if clut is not None and len(clutter_ids):
+        cls = clut.geom_class
+        geom_class[clutter_ids] = cls if clutter_geoms is None else cls[np.sort(np.asarray(clutter_geoms, int))]
     scene = Scene(
         spec=spec,
         model=model,
         data=data,
         route=route,
         terrain=terrain,
-        profile=profile,
+        profile=src.profile,
         cable_geom_ids=ids,
-        chunk_arc_m=meshes.chunk_arc_m,
+        chunk_arc_m=np.asarray(chunk_arc_m, float).reshape(-1, 2),
         texture_rgb=img,
-        cache_hit=hit,
+        cache_hit=cache_hit,
         geom_class=geom_class,
         clutter=clut,
         clutter_geom_ids=clutter_ids,
         mound_geom_ids=mound_ids,
-        mound_chunk=np.asarray(mound_chunks, np.int32),
+        # Mounds name their chunk by route index; `cull` wants its position among this model's chunks.
+        mound_chunk=np.searchsorted([c[0] for c in cable_chunks], mound_chunks).astype(np.int32),
         clutter_margin_m=sc.clutter_cull_margin_m,
-        clutter_cache_hit=clutter_hit,
-        physics_model=physics_model,
-        physics_data=physics_data,
+        clutter_cache_hit=src.clutter_hit,
+        physics_model=src.physics_model,
+        physics_data=src.physics_data,
+        clutter_index=None if clutter_geoms is None else np.sort(np.asarray(clutter_geoms, int)),
     )
     # Start with the clutter near the start pose only (drawing all of it is the slow path).
-    scene.cull_clutter(start_xy, scene.clutter_radius_m(cfg.vehicle.altitude_m))
+    scene.cull_clutter(src.start_xy, scene.clutter_radius_m(cfg.vehicle.altitude_m))
     mujoco.mj_forward(model, data)
-    mujoco.mj_forward(physics_model, physics_data)
     return scene
+
+
+def build_scene(
+    route: Route, cfg: Config, *, cache_dir: Path | None = Path("cable_meshes"), clutter: bool = True
+) -> Scene:
+    """Build and compile the whole scene for `route`; cable meshes come from `cache_dir` when cached (None: no cache).
+
+    `clutter=False` leaves the clutter out (for runs that never render, e.g. oracle missions: it only costs
+    build time then); the cable's fouling still follows the clutter preset, so the cable looks the same.
+    Its memory grows with the route (~180 MB/km compiled); `auvsim.scene.tiles.TiledScene` keeps it flat.
+    """
+    sc = cfg.scene
+    terrain = build_terrain(route, sc)
+    meshes, profile, hit = cached_cable_meshes(route, terrain, sc, sc.seed, cache_dir)
+    src = scene_source(route, cfg, clutter=clutter, cache_dir=cache_dir, terrain=terrain, profile=profile)
+    tcs = cable_texcoords(profile, sc, CABLE_TEXTURE_TILE_M)
+    chunks = [
+        (i, v, n, tcs[i], f)
+        for i, (v, n, f) in enumerate(zip(meshes.vertices, meshes.normals, meshes.faces, strict=True))
+    ]
+    mounds = scene_mound_meshes(profile, terrain, route, sc)
+    return render_scene(src, chunks, meshes.chunk_arc_m, mounds, cache_hit=hit)
 
 
 def _geom_ids(model: mujoco.MjModel, names: list[str]) -> np.ndarray:
