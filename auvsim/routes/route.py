@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from auvsim.cable_frame import CableFrame
-from auvsim.geometry.intervals import complement_intervals
+from auvsim.geometry.intervals import complement_intervals, union_intervals
 from auvsim.geometry.polyline import arc_length, curvature_per_m
 from auvsim.seabed import Seabed
 
@@ -64,10 +64,12 @@ class Route:
 
     def is_buried(self, arc_m: np.ndarray) -> np.ndarray:
         s = np.asarray(arc_m, float)
-        out = np.zeros(s.shape, bool)
-        for a, b in self.buried_intervals_m:
-            out |= (s >= a) & (s < b)
-        return out
+        # A search over the merged intervals, not a pass per interval: O(N log K) (100 km: K ~ 4000).
+        iv = union_intervals(self.buried_intervals_m)
+        if not len(iv):
+            return np.zeros(s.shape, bool)
+        i = np.searchsorted(iv[:, 0], s, side="right") - 1
+        return (i >= 0) & (s < iv[np.maximum(i, 0), 1])
 
     @property
     def min_bend_radius_m(self) -> float:

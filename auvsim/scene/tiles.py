@@ -13,6 +13,7 @@ from auvsim.routes import Route
 from auvsim.scene.build import (
     CABLE_TEXTURE_TILE_M,
     Scene,
+    _add_terrain,
     render_scene,
     scene_mound_meshes,
     scene_source,
@@ -134,6 +135,7 @@ class TiledScene:
         else:
             self._clutter_along = np.zeros((0, 2))
         self._texture: np.ndarray | None = None
+        self._terrain_ref: tuple | None = None
         self._tile: Scene | None = None
         self._tile_index: int | None = None
         self.rebuilds = 0
@@ -208,11 +210,49 @@ class TiledScene:
             clutter_geoms=clutter_geoms,
             texture_rgb=self._texture,
         )
+        self._pin_terrain_frame(self._tile.model, rows)
         self._tile_index = k
         self.rebuilds += 1
         self._tile.sync()
         self.rebuild_s.append(time.perf_counter() - t0)
         return self._tile
+
+    def _pin_terrain_frame(self, model: mujoco.MjModel, rows: tuple[int, int]) -> None:
+        """Give the tile's terrain rows the whole terrain's mesh frame and float32 vertices.
+
+        MuJoCo re-centres each mesh on its centroid and turns it to its principal axes; a tile's rows would
+        get a frame of their own and round to float32 a little differently (1 grey level on ~0.5 % of the
+        pixels). The whole terrain is compiled alone once (it is bounded by the triangle budget) and its
+        frame and vertices are copied in, so a tile draws the whole scene's pixels exactly.
+        """
+        if self._terrain_ref is None:
+            spec = mujoco.MjSpec()
+            _add_terrain(spec, self.terrain, self.route, self.cfg.scene, img=self._texture)
+            ref = spec.compile()
+            g, mid = ref.geom("terrain").id, ref.geom_dataid[ref.geom("terrain").id]
+            sl = slice(ref.mesh_vertadr[mid], ref.mesh_vertadr[mid] + ref.mesh_vertnum[mid])
+            nsl = slice(ref.mesh_normaladr[mid], ref.mesh_normaladr[mid] + ref.mesh_normalnum[mid])
+            self._terrain_ref = (
+                ref.geom_pos[g].copy(),
+                ref.geom_quat[g].copy(),
+                ref.mesh_pos[mid].copy(),
+                ref.mesh_quat[mid].copy(),
+                ref.mesh_vert[sl].copy(),
+                ref.mesh_normal[nsl].copy(),
+            )
+        gpos, gquat, mpos, mquat, vert, normal = self._terrain_ref
+        na, nn = self.terrain.shape
+        r0, r1 = max(0, rows[0]), min(na - 1, rows[1])
+        g = model.geom("terrain").id
+        mid = model.geom_dataid[g]
+        nv = (r1 - r0 + 1) * nn
+        if model.mesh_vertnum[mid] != nv or model.mesh_normalnum[mid] != nv or len(vert) != na * nn:
+            raise AssertionError("MuJoCo changed the terrain's vertex layout: the tile cannot share its frame")
+        va, na_ = model.mesh_vertadr[mid], model.mesh_normaladr[mid]
+        model.mesh_vert[va : va + nv] = vert[r0 * nn : (r1 + 1) * nn]
+        model.mesh_normal[na_ : na_ + nv] = normal[r0 * nn : (r1 + 1) * nn]
+        model.geom_pos[g], model.geom_quat[g] = gpos, gquat
+        model.mesh_pos[mid], model.mesh_quat[mid] = mpos, mquat
 
     def _mounds(self, chunks: np.ndarray) -> list:
         """`scene_mound_meshes` of the given chunks only: the profile's mound and berm zeroed elsewhere."""
