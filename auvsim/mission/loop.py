@@ -121,6 +121,7 @@ class Mission(MissionScoring):
         self.params = VehicleParams.load(_resolve_model(cfg.vehicle.model))
         self.intrinsics = Intrinsics.from_config(cfg.camera)
         self.renderer = None
+        self.renderer_rebind_s: list[float] = []  # uploads of a new tile's render model to the renderer
         self.time_limit_s = default_time_limit_s(self.route, cfg)
         # Truth for scoring (the metric reads ground truth only).
         self._arc_m = self.route.arc_m
@@ -262,7 +263,9 @@ class Mission(MissionScoring):
             radius_m = self.scene.clutter_radius_m(cam_alt)
             self.scene.cull(cam_xyz[:2], radius_m, radius_m)
             if self.renderer.model is not self.scene.model:
+                t0 = time.perf_counter()
                 self.renderer.set_model(self.scene.model)  # the camera moved into a new tile
+                self.renderer_rebind_s.append(time.perf_counter() - t0)
             cam_frame = self.renderer.render(self.scene.data, truth.t_s, true_pose)
         else:
             cam_frame = CameraFrame(truth.t_s, None, None, None, true_pose)

@@ -8,6 +8,8 @@ measured in the same run.
 
 Usage: python experiments/bench/bench_scaling.py [--sizes-km 0.3 1 3 10] [--sim-s 1200] [--long-km 100 --long-sim-s 3600]
        [--mapper-only]   (the mapper alone on a synthetic tracking stream of the same duration: its own share)
+       [--render]        (OpenCV detector on rendered frames: the tiled render model and its rebuilds, ms each)
+       [--tile-length-m 0]  (the whole scene in one render model, the pre-tiling build, for comparison)
 Goals (issue 14): CPU per simulated s at 10 km within 1.5x of 0.3 km; peak RSS at 10 km <= 1.5 GB and at
 100 km (one simulated hour) <= 4 GB; mapper update p95 at 10 km <= 5 ms.
 """
@@ -51,7 +53,7 @@ def meander_route_csv(path: Path, length_m: float, seed: int = 0) -> list[list[f
     return buried
 
 
-def child(length_km: float, sim_s: float, workdir: Path) -> dict:
+def child(length_km: float, sim_s: float, workdir: Path, render: bool = False, tile_m: float | None = None) -> dict:
     from auvsim.config import load_config
     from auvsim.mission import Mission
 
@@ -63,9 +65,11 @@ def child(length_km: float, sim_s: float, workdir: Path) -> dict:
         "route.depth_m=775",
         "route.initial_uncertainty_m=77.5",
         "planner.kind=improved",
-        "detector.kind=oracle",
+        # --render: the OpenCV detector on rendered frames (the tiled render model is built and rebuilt).
+        f"detector.kind={'opencv' if render else 'oracle'}",
         f"run.time_limit_s={sim_s}",
     ]
+    overrides += [] if tile_m is None else [f"scene.tile_length_m={tile_m}"]
     cfg = load_config(None, overrides)
     c0, w0 = time.process_time(), time.perf_counter()
     mission = Mission(cfg)
@@ -95,8 +99,18 @@ def child(length_km: float, sim_s: float, workdir: Path) -> dict:
     run_cpu = time.process_time() - c1
     sim = float(res["mission_time_s"])
     u = np.array(update_s) * 1e3
+    scene = mission.scene
+    rebuild_s = list(getattr(scene, "rebuild_s", []))
     return {
         "length_km": length_km,
+        "render": render,
+        # A tiled scene compiles a render model only when something renders (an oracle run: never).
+        "render_model_built": bool(getattr(scene, "has_render_model", True)),
+        "tile_rebuilds": len(rebuild_s),
+        "tile_rebuild_ms_mean": 1e3 * float(np.mean(rebuild_s)) if rebuild_s else None,
+        "tile_rebuild_ms_max": 1e3 * float(np.max(rebuild_s)) if rebuild_s else None,
+        # Plus the renderer's upload of each new tile (a new MjrContext: meshes and textures to GL).
+        "tile_upload_ms_mean": 1e3 * float(np.mean(mission.renderer_rebind_s)) if mission.renderer_rebind_s else None,
         "route_length_m": float(mission.route.length_m),
         "mapper_nodes": int(mission.mapper.n_nodes),
         "sim_s": sim,
@@ -181,10 +195,19 @@ def child_mapper(length_km: float, sim_s: float, workdir: Path) -> dict:
     }
 
 
-def run_size(length_km: float, sim_s: float, timeout_s: float, mapper_only: bool = False) -> dict:
+def run_size(
+    length_km: float,
+    sim_s: float,
+    timeout_s: float,
+    mapper_only: bool = False,
+    render: bool = False,
+    tile_m: float | None = None,
+) -> dict:
     with tempfile.TemporaryDirectory(prefix="bench_scaling_") as tmp:
         cmd = [sys.executable, __file__, "--child", str(length_km), "--sim-s", str(sim_s), "--workdir", tmp]
         cmd += ["--mapper-only"] if mapper_only else []
+        cmd += ["--render"] if render else []
+        cmd += [] if tile_m is None else ["--tile-length-m", str(tile_m)]
         try:
             # cwd = tmp: the scene's cable-mesh cache goes there, not into the repository.
             p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, cwd=tmp)
@@ -210,21 +233,40 @@ def main() -> None:
         action="store_true",
         help="the mapper alone on a synthetic tracking stream (CPU time per update), not the whole mission",
     )
+    ap.add_argument(
+        "--render",
+        action="store_true",
+        help="render every frame for the OpenCV detector (the tiled render model, its rebuilds) instead of the oracle",
+    )
+    ap.add_argument(
+        "--tile-length-m", type=float, default=None, help="scene.tile_length_m (default: the config's; 0: whole scene)"
+    )
+    ap.add_argument(
+        "--no-warmup",
+        action="store_true",
+        help="skip the throw-away first child (it fills numba's on-disk cache, which would bill the first size)",
+    )
     ap.add_argument("--child", type=float, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--workdir", type=Path, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
-        fn = child_mapper if args.mapper_only else child
-        print(json.dumps(fn(args.child, args.sim_s, args.workdir)))
+        if args.mapper_only:
+            print(json.dumps(child_mapper(args.child, args.sim_s, args.workdir)))
+        else:
+            print(json.dumps(child(args.child, args.sim_s, args.workdir, args.render, args.tile_length_m)))
         return
 
-    rows = [run_size(km, args.sim_s, args.timeout_s, args.mapper_only) for km in args.sizes_km]
+    opts = {"mapper_only": args.mapper_only, "render": args.render, "tile_m": args.tile_length_m}
+    if not args.no_warmup:
+        run_size(min(args.sizes_km), 10.0, args.timeout_s, **opts)
+    rows = [run_size(km, args.sim_s, args.timeout_s, **opts) for km in args.sizes_km]
     if args.long_km > 0:
-        rows.append(run_size(args.long_km, args.long_sim_s, args.timeout_s, args.mapper_only))
+        rows.append(run_size(args.long_km, args.long_sim_s, args.timeout_s, **opts))
     base = next((r for r in rows if "error" not in r), None)
     print(
         f"{'route':>8} {'nodes':>7} {'sim s':>6} {'build s':>8} {'CPU ms/sim s':>13} {'ratio':>6} "
-        f"{'vehicle %':>9} {'mapper %':>8} {'p50 ms':>7} {'p95 ms':>7} {'RSS build MB':>12} {'peak RSS MB':>11}"
+        f"{'vehicle %':>9} {'mapper %':>8} {'p50 ms':>7} {'p95 ms':>7} {'RSS build MB':>12} {'peak RSS MB':>11} "
+        f"{'tiles':>5} {'ms/tile':>7}"
     )
     for r in rows:
         if "error" in r:
@@ -236,7 +278,8 @@ def main() -> None:
             f"{r['cpu_ms_per_sim_s']:>13.2f} {r['cpu_ratio_to_smallest']:>6.2f} {100 * r['vehicle_physics_share']:>8.1f}% "
             f"{100 * r['mapper_share']:>7.1f}% "
             f"{r['mapper_p50_ms']:>7.2f} {r['mapper_p95_ms']:>7.2f} {r['peak_rss_after_build_mb']:>12.0f} "
-            f"{r['peak_rss_mb']:>11.0f}"
+            f"{r['peak_rss_mb']:>11.0f} {r.get('tile_rebuilds', 0):>5d} "
+            f"{(r.get('tile_rebuild_ms_mean') or 0.0):>7.0f}"
         )
     print(
         f"goals: CPU/sim s at 10 km <= 1.5x of {base['length_km'] if base else '?'} km; peak RSS 10 km <= 1500 MB, "
