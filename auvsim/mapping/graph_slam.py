@@ -374,7 +374,13 @@ class CableMapper:
         mean[:nb] = built_normal_m
         if nb < self.n_nodes:
             u_m = built_normal_m[-1] - s_normal_m - self.prior_normal_m[nb - 1]  # local error at the last node
-            mean[nb:] += s_normal_m + u_m * np.cumprod(self._tail_gain[nb:])
+            # The tail's gain product depends on the built count only: one O(N) cumprod per build, not per update
+            # (it was the mapper's largest cost at 100 km: 13 ms an update).
+            cached = getattr(self, "_tail_cumprod", None)
+            if cached is None or cached[0] != nb or cached[1] is not self._tail_gain:
+                cached = (nb, self._tail_gain, np.cumprod(self._tail_gain[nb:]))
+                self._tail_cumprod = cached
+            mean[nb:] += s_normal_m + u_m * cached[2]
         return mean
 
     def _set_heading(self, tan_psi: float) -> None:
