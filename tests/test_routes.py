@@ -78,3 +78,16 @@ def test_prior_side_and_shape_come_from_the_trial():
     a = make_prior(r, DisplacementConfig(trial=0)).points_enu_m
     b = make_prior(r, DisplacementConfig(trial=0)).points_enu_m
     np.testing.assert_array_equal(a, b)
+
+
+def test_is_buried_is_start_inclusive_end_exclusive_over_overlapping_and_unsorted_intervals():
+    import dataclasses
+
+    r = dataclasses.replace(
+        reference_route(1, seed=0), buried_intervals_m=np.array([[30.0, 40.0], [5.0, 10.0], [8.0, 12.0], [50.0, 50.0]])
+    )
+    s = np.array([-1.0, 4.999, 5.0, 9.0, 10.0, 11.999, 12.0, 29.0, 30.0, 39.999, 40.0, 50.0, 1e9, np.nan])
+    want = [False, False, True, True, True, True, False, False, True, True, False, False, False, False]
+    np.testing.assert_array_equal(r.is_buried(s), want)
+    assert r.is_buried(np.zeros((2, 3))).shape == (2, 3)
+    assert not dataclasses.replace(r, buried_intervals_m=np.zeros((0, 2))).is_buried(s).any()

@@ -70,7 +70,8 @@ def test_a_tile_draws_the_whole_scenes_frame_at_the_same_pose(tiled_cfg):
     pts = route.points_enu_m
     tiles = set()
     try:
-        for arc in (3.0, 12.0, 25.0, 31.0, 38.0):  # exposed (16-22 m is buried)
+        seen = {"cable": 0, "sediment_mound": 0}
+        for arc in (3.0, 12.0, 16.0, 25.0, 31.0, 38.0):  # 16-22 m is buried: a mound at 16 m
             i = int(np.searchsorted(route.arc_m, arc))
             _place(whole, ts, pts[i, :2] + [0.2, -0.1], 0.3)
             tiles.add(ts._tile_index)
@@ -83,12 +84,14 @@ def test_a_tile_draws_the_whole_scenes_frame_at_the_same_pose(tiled_cfg):
             a, b = rw.render(whole.data, 0.0), rt.render(ts.data, 0.0)
             ca = np.where(a.segmentation[..., 0] >= 0, whole.geom_class[a.segmentation[..., 0]], -1)
             cb = np.where(b.segmentation[..., 0] >= 0, ts.geom_class[b.segmentation[..., 0]], -1)
-            assert (ca == CLASS_ID["cable"]).sum() > 50  # the cable is in view
+            for cls in seen:
+                seen[cls] += int((ca == CLASS_ID[cls]).sum())
             np.testing.assert_array_equal(ca, cb)  # labels: identical
             np.testing.assert_array_equal(a.depth_m, b.depth_m)
             # Colour: identical too (the tile shares the whole terrain's mesh frame, `_pin_terrain_frame`).
             d = np.abs(a.rgb.astype(int) - b.rgb.astype(int)).max(axis=2)
             assert d.max() == 0
+        assert seen["cable"] > 1000 and seen["sediment_mound"] > 1000  # what the tile must keep was in view
     finally:
         rw.close()
         if rt is not None:
