@@ -41,7 +41,7 @@ def test_tile_chunk_meshes_equal_the_whole_route_sweep_bit_for_bit(tiled_cfg):
 def test_oracle_scene_builds_no_render_model_until_asked(tiled_cfg):
     route = route_from_config(tiled_cfg.route)
     ts = TiledScene(route, tiled_cfg, clutter=False)
-    assert not ts.has_render_model and ts.rebuilds == 0
+    assert not ts.has_render_model and ts.rebuilds == 0 and not ts.cache_hit
     ts.sync()  # nothing to sync without a render model
     assert not ts.has_render_model
     assert ts.model.nq == ts.physics_model.nq  # reading the model builds the camera's tile

@@ -139,7 +139,8 @@ class TiledScene:
         self._tile: Scene | None = None
         self._tile_index: int | None = None
         self.rebuilds = 0
-        self.rebuild_s: list[float] = []
+        self.rebuild_s: list[float] = []  # wall time of each tile build
+        self.rebuild_cpu_s: list[float] = []  # its CPU time (this process)
 
     # Truth queries: the same as Scene's, with no render model.
     def terrain_height_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -186,7 +187,7 @@ class TiledScene:
 
     def build_tile(self, k: int) -> Scene:
         """Compile tile k's render model (the previous one is dropped first)."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         self._tile, self._tile_index = None, None
         lo, hi = self.tile_range_m(k)
         ca = self._chunk_along
@@ -215,6 +216,7 @@ class TiledScene:
         self.rebuilds += 1
         self._tile.sync()
         self.rebuild_s.append(time.perf_counter() - t0)
+        self.rebuild_cpu_s.append(time.process_time() - c0)
         return self._tile
 
     def _pin_terrain_frame(self, model: mujoco.MjModel, rows: tuple[int, int]) -> None:

@@ -109,6 +109,7 @@ def child(length_km: float, sim_s: float, workdir: Path, render: bool = False, t
         "tile_rebuilds": len(rebuild_s),
         "tile_rebuild_ms_mean": 1e3 * float(np.mean(rebuild_s)) if rebuild_s else None,
         "tile_rebuild_ms_max": 1e3 * float(np.max(rebuild_s)) if rebuild_s else None,
+        "tile_rebuild_cpu_ms_mean": 1e3 * float(np.mean(scene.rebuild_cpu_s)) if rebuild_s else None,
         # Plus the renderer's upload of each new tile (a new MjrContext: meshes and textures to GL).
         "tile_upload_ms_mean": 1e3 * float(np.mean(mission.renderer_rebind_s)) if mission.renderer_rebind_s else None,
         "route_length_m": float(mission.route.length_m),
@@ -266,7 +267,7 @@ def main() -> None:
     print(
         f"{'route':>8} {'nodes':>7} {'sim s':>6} {'build s':>8} {'CPU ms/sim s':>13} {'ratio':>6} "
         f"{'vehicle %':>9} {'mapper %':>8} {'p50 ms':>7} {'p95 ms':>7} {'RSS build MB':>12} {'peak RSS MB':>11} "
-        f"{'tiles':>5} {'ms/tile':>7}"
+        f"{'tiles':>5} {'ms/tile':>7} {'CPU ms/tile':>11}"
     )
     for r in rows:
         if "error" in r:
@@ -279,7 +280,7 @@ def main() -> None:
             f"{100 * r['mapper_share']:>7.1f}% "
             f"{r['mapper_p50_ms']:>7.2f} {r['mapper_p95_ms']:>7.2f} {r['peak_rss_after_build_mb']:>12.0f} "
             f"{r['peak_rss_mb']:>11.0f} {r.get('tile_rebuilds', 0):>5d} "
-            f"{(r.get('tile_rebuild_ms_mean') or 0.0):>7.0f}"
+            f"{(r.get('tile_rebuild_ms_mean') or 0.0):>7.0f} {(r.get('tile_rebuild_cpu_ms_mean') or 0.0):>11.0f}"
         )
     print(
         f"goals: CPU/sim s at 10 km <= 1.5x of {base['length_km'] if base else '?'} km; peak RSS 10 km <= 1500 MB, "
