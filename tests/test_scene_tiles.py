@@ -88,7 +88,7 @@ def test_a_tile_draws_the_whole_scenes_frame_at_the_same_pose(tiled_cfg):
                 seen[cls] += int((ca == CLASS_ID[cls]).sum())
             np.testing.assert_array_equal(ca, cb)  # labels: identical
             np.testing.assert_array_equal(a.depth_m, b.depth_m)
-            # Colour: identical too (the tile shares the whole terrain's mesh frame, `_pin_terrain_frame`).
+            # Colour: identical too.
             d = np.abs(a.rgb.astype(int) - b.rgb.astype(int)).max(axis=2)
             assert d.max() == 0
         assert seen["cable"] > 1000 and seen["sediment_mound"] > 1000  # what the tile must keep was in view
@@ -121,10 +121,6 @@ def test_tile_holds_everything_within_reach_of_its_core(tiled_cfg):
     want = np.flatnonzero((ca + ts.clutter.geom_radius_m >= lo) & (ca - ts.clutter.geom_radius_m <= hi))
     np.testing.assert_array_equal(tile.clutter_index, want)
     assert 0 < len(want) < len(ca)
-    # Terrain rows cover the range (one row beyond either end).
-    nv = tile.model.mesh_vertnum[tile.model.geom_dataid[tile.model.geom("terrain").id]]
-    rows = nv // ts.terrain.shape[1]
-    assert rows * ts.terrain.da_m >= hi - lo and rows < ts.terrain.shape[0]
 
 
 def test_tile_stays_while_the_camera_is_within_the_hysteresis(tiled_cfg):

@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 from auvsim.atomic import atomic_write_text
 from auvsim.config import Config, to_toml
 from auvsim.errors import ConfigError
+from auvsim.geometry.point_grid import OccupiedCells
 from auvsim.mission.log import (
     OBSERVATION_COLUMNS,
     TRAJECTORY_COLUMNS,
@@ -25,7 +26,7 @@ from auvsim.mission.log import (
     csv_cell,
     trajectory_row,
 )
-from auvsim.mission.scoring import MissionScoring
+from auvsim.mission.scoring import MissionScoring, NavErrorTally
 from auvsim.planning import PlanCommand, make_planner
 from auvsim.routes import PriorMap, Route, make_prior, route_from_config
 from auvsim.scene.names import VEHICLE_PREFIX
@@ -129,6 +130,7 @@ class Mission(MissionScoring):
         self._exposed = self.route.exposed_intervals_m
         self._spacing_m = self.route.spacing_m
         self._cable_tree = cKDTree(self._cable_xy)
+        self._cable_cells = OccupiedCells(self._cable_xy)  # most frames see no cable: skips their tree query
         self._fresh_data = True
         self.reset()
 
@@ -167,6 +169,7 @@ class Mission(MissionScoring):
         self.planner = make_planner(cfg.planner, self.prior, self.along_start_m, self.along_end_m)
         self.tracker_rig = self._make_tracker_rig()
         self.log = MissionLog()
+        self.nav_tally = NavErrorTally()
         if getattr(self, "_streams", None) is not None:
             self._streams.close()  # a reset mission starts a new log; stream_to() again to stream it
         self._streams: RunStreams | None = None
@@ -293,6 +296,7 @@ class Mission(MissionScoring):
             self.mapper.add_observation(det.observation, nav)
         # Every frame: the bound relative to the vehicle grows with the drift since each observation.
         self.posterior = self.mapper.update(nav)
+        self.nav_tally.add(truth.position_enu_m[:2], nav.position_enu_m[:2], self.mapper.vehicle_position_enu(nav))
         if det is not None and self.log.first_posterior is None:
             self.log.first_posterior = self.posterior
             self.log.snapshots.append(self.mapper.snapshot())

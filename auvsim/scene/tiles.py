@@ -13,7 +13,6 @@ from auvsim.routes import Route
 from auvsim.scene.build import (
     CABLE_TEXTURE_TILE_M,
     Scene,
-    _add_terrain,
     render_scene,
     scene_mound_meshes,
     scene_source,
@@ -87,8 +86,9 @@ class TiledScene:
     Truth (terrain grid, cable profile, clutter, the vehicle-only physics model) is built once and kept
     whole: compact arrays, O(route length) with a small constant. No cable mesh and no render model exist
     until something renders or reads `model` / `data`: an oracle mission never builds one. The render model
-    of tile k holds every cable chunk, mound, terrain row and clutter geom that reaches within `reach_m`
-    (zfar + lamp reach + hysteresis) of the tile's core [a_k, a_k + tile_length_m) along the truth cable
+    of tile k holds every cable chunk, mound and clutter geom that reaches within `reach_m`
+    (zfar + lamp reach + hysteresis) of the tile's core, and the whole terrain with its relief tiles
+    (the same meshes as the whole scene's, so MuJoCo gives them the same frame and float32 vertices) [a_k, a_k + tile_length_m) along the truth cable
     frame. Distance along that axis never exceeds the distance in space, and the far clip plane hides
     everything beyond zfar, so while the camera is in the core (+- the hysteresis) a frame draws exactly
     what the whole scene draws; the model is rebuilt when the camera leaves it (`rebuilds`, `rebuild_s`).
@@ -135,7 +135,6 @@ class TiledScene:
         else:
             self._clutter_along = np.zeros((0, 2))
         self._texture: np.ndarray | None = None
-        self._terrain_ref: tuple | None = None
         self._tile: Scene | None = None
         self._tile_index: int | None = None
         self.rebuilds = 0
@@ -196,8 +195,6 @@ class TiledScene:
             self._texture = terrain_texture(self.route, self.cfg.scene)
         cable = cable_chunk_meshes(self.profile, self.cfg.scene, chunks)
         mounds = self._mounds(chunks)
-        t = self.terrain
-        rows = (int(np.floor((lo - t.a0_m) / t.da_m)) - 1, int(np.ceil((hi - t.a0_m) / t.da_m)) + 1)
         clutter_geoms = None
         if self.clutter is not None:
             cl = self._clutter_along
@@ -207,54 +204,15 @@ class TiledScene:
             cable,
             self._chunk_arc[chunks],
             mounds,
-            terrain_rows=rows,
             clutter_geoms=clutter_geoms,
             texture_rgb=self._texture,
         )
-        self._pin_terrain_frame(self._tile.model, rows)
         self._tile_index = k
         self.rebuilds += 1
         self._tile.sync()
         self.rebuild_s.append(time.perf_counter() - t0)
         self.rebuild_cpu_s.append(time.process_time() - c0)
         return self._tile
-
-    def _pin_terrain_frame(self, model: mujoco.MjModel, rows: tuple[int, int]) -> None:
-        """Give the tile's terrain rows the whole terrain's mesh frame and float32 vertices.
-
-        MuJoCo re-centres each mesh on its centroid and turns it to its principal axes; a tile's rows would
-        get a frame of their own and round to float32 a little differently (1 grey level on ~0.5 % of the
-        pixels). The whole terrain is compiled alone once (it is bounded by the triangle budget) and its
-        frame and vertices are copied in, so a tile draws the whole scene's pixels exactly.
-        """
-        if self._terrain_ref is None:
-            spec = mujoco.MjSpec()
-            _add_terrain(spec, self.terrain, self.route, self.cfg.scene, img=self._texture)
-            ref = spec.compile()
-            g, mid = ref.geom("terrain").id, ref.geom_dataid[ref.geom("terrain").id]
-            sl = slice(ref.mesh_vertadr[mid], ref.mesh_vertadr[mid] + ref.mesh_vertnum[mid])
-            nsl = slice(ref.mesh_normaladr[mid], ref.mesh_normaladr[mid] + ref.mesh_normalnum[mid])
-            self._terrain_ref = (
-                ref.geom_pos[g].copy(),
-                ref.geom_quat[g].copy(),
-                ref.mesh_pos[mid].copy(),
-                ref.mesh_quat[mid].copy(),
-                ref.mesh_vert[sl].copy(),
-                ref.mesh_normal[nsl].copy(),
-            )
-        gpos, gquat, mpos, mquat, vert, normal = self._terrain_ref
-        na, nn = self.terrain.shape
-        r0, r1 = max(0, rows[0]), min(na - 1, rows[1])
-        g = model.geom("terrain").id
-        mid = model.geom_dataid[g]
-        nv = (r1 - r0 + 1) * nn
-        if model.mesh_vertnum[mid] != nv or model.mesh_normalnum[mid] != nv or len(vert) != na * nn:
-            raise AssertionError("MuJoCo changed the terrain's vertex layout: the tile cannot share its frame")
-        va, na_ = model.mesh_vertadr[mid], model.mesh_normaladr[mid]
-        model.mesh_vert[va : va + nv] = vert[r0 * nn : (r1 + 1) * nn]
-        model.mesh_normal[na_ : na_ + nv] = normal[r0 * nn : (r1 + 1) * nn]
-        model.geom_pos[g], model.geom_quat[g] = gpos, gquat
-        model.mesh_pos[mid], model.mesh_quat[mid] = mpos, mquat
 
     def _mounds(self, chunks: np.ndarray) -> list:
         """`scene_mound_meshes` of the given chunks only: the profile's mound and berm zeroed elsewhere."""

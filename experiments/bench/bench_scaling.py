@@ -10,6 +10,7 @@ Usage: python experiments/bench/bench_scaling.py [--sizes-km 0.3 1 3 10] [--sim-
        [--mapper-only]   (the mapper alone on a synthetic tracking stream of the same duration: its own share)
        [--render]        (OpenCV detector on rendered frames: the tiled render model and its rebuilds, ms each)
        [--tile-length-m 0]  (the whole scene in one render model, the pre-tiling build, for comparison)
+       [--set SECTION.KEY=VALUE ...]   (extra config for every size, e.g. mapper.nav_bias_states=heading)
 Goals (issue 14): CPU per simulated s at 10 km within 1.5x of 0.3 km; peak RSS at 10 km <= 1.5 GB and at
 100 km (one simulated hour) <= 4 GB; mapper update p95 at 10 km <= 5 ms.
 """
@@ -53,7 +54,14 @@ def meander_route_csv(path: Path, length_m: float, seed: int = 0) -> list[list[f
     return buried
 
 
-def child(length_km: float, sim_s: float, workdir: Path, render: bool = False, tile_m: float | None = None) -> dict:
+def child(
+    length_km: float,
+    sim_s: float,
+    workdir: Path,
+    extra: list[str] = (),
+    render: bool = False,
+    tile_m: float | None = None,
+) -> dict:
     from auvsim.config import load_config
     from auvsim.mission import Mission
 
@@ -68,6 +76,7 @@ def child(length_km: float, sim_s: float, workdir: Path, render: bool = False, t
         # --render: the OpenCV detector on rendered frames (the tiled render model is built and rebuilt).
         f"detector.kind={'opencv' if render else 'oracle'}",
         f"run.time_limit_s={sim_s}",
+        *extra,
     ]
     overrides += [] if tile_m is None else [f"scene.tile_length_m={tile_m}"]
     cfg = load_config(None, overrides)
@@ -132,7 +141,7 @@ def child(length_km: float, sim_s: float, workdir: Path, render: bool = False, t
     }
 
 
-def child_mapper(length_km: float, sim_s: float, workdir: Path) -> dict:
+def child_mapper(length_km: float, sim_s: float, workdir: Path, extra: list[str] = ()) -> dict:
     """The mapper alone on the same route, fed a synthetic tracking stream (`auvsim/testing/synthetic.py`)."""
     from auvsim.config import load_config
     from auvsim.mapping import CableMapper
@@ -149,6 +158,7 @@ def child_mapper(length_km: float, sim_s: float, workdir: Path) -> dict:
             "route.depth_m=775",
             "route.initial_uncertainty_m=77.5",
             "planner.kind=improved",
+            *extra,
         ],
     )
     c0, w0 = time.process_time(), time.perf_counter()
@@ -203,12 +213,14 @@ def run_size(
     mapper_only: bool = False,
     render: bool = False,
     tile_m: float | None = None,
+    extra: list[str] = (),
 ) -> dict:
     with tempfile.TemporaryDirectory(prefix="bench_scaling_") as tmp:
         cmd = [sys.executable, __file__, "--child", str(length_km), "--sim-s", str(sim_s), "--workdir", tmp]
         cmd += ["--mapper-only"] if mapper_only else []
         cmd += ["--render"] if render else []
         cmd += [] if tile_m is None else ["--tile-length-m", str(tile_m)]
+        cmd += [f"--set={s}" for s in extra]
         try:
             # cwd = tmp: the scene's cable-mesh cache goes there, not into the repository.
             p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, cwd=tmp)
@@ -247,17 +259,18 @@ def main() -> None:
         action="store_true",
         help="skip the throw-away first child (it fills numba's on-disk cache, which would bill the first size)",
     )
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="extra config, every size")
     ap.add_argument("--child", type=float, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--workdir", type=Path, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child is not None:
         if args.mapper_only:
-            print(json.dumps(child_mapper(args.child, args.sim_s, args.workdir)))
+            print(json.dumps(child_mapper(args.child, args.sim_s, args.workdir, args.set)))
         else:
-            print(json.dumps(child(args.child, args.sim_s, args.workdir, args.render, args.tile_length_m)))
+            print(json.dumps(child(args.child, args.sim_s, args.workdir, args.set, args.render, args.tile_length_m)))
         return
 
-    opts = {"mapper_only": args.mapper_only, "render": args.render, "tile_m": args.tile_length_m}
+    opts = {"mapper_only": args.mapper_only, "render": args.render, "tile_m": args.tile_length_m, "extra": args.set}
     if not args.no_warmup:
         run_size(min(args.sizes_km), 10.0, args.timeout_s, **opts)
     rows = [run_size(km, args.sim_s, args.timeout_s, **opts) for km in args.sizes_km]
