@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from auvsim.camera.labels import CLASS_ID, cable_mask, centreline_px, class_map, make_labels
 
@@ -63,3 +64,33 @@ def test_cable_mask_takes_geom_id_zero_and_skips_background_and_other_objects():
     np.testing.assert_array_equal(cable_mask(seg, [0, 3]), [[True, True, False, False, False, False]])
     np.testing.assert_array_equal(cable_mask(seg, [7]), [[False, False, False, False, False, True]])
     assert not cable_mask(seg, []).any()
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.int32])
+def test_labels_of_an_undecoded_render_equal_those_of_the_decoded_one(dtype):
+    """The dataset's fast path (one lookup per pixel in per-segment tables) gives exactly the decoded labels."""
+    from auvsim.camera.segmentation import SegIndex
+
+    geom, site = int(mujoco.mjtObj.mjOBJ_GEOM), int(mujoco.mjtObj.mjOBJ_SITE)
+    n = 256 if dtype == np.uint8 else 300
+    lut = np.full((n, 2), -1, np.int32)
+    # background row 0; geoms 0..5 (geom_class covers 0..3 only), a site with the id of a cable geom
+    rows = [(0, geom), (1, geom), (2, geom), (3, geom), (4, geom), (5, geom), (1, site)]
+    for k, r in enumerate(rows, start=1):
+        lut[k] = r
+    lut[n - 1] = (2, geom)  # a row only the wide (int32) index can reach when n > 256
+    rng = np.random.default_rng(5)
+    index = rng.integers(0, len(rows) + 2, (24, 31)).astype(dtype)
+    if dtype == np.int32:
+        index[0, :5] = n - 1
+    seg = SegIndex(index, lut)
+    geom_class = np.array([0, 1, 2, 6], np.int16)
+    lab = make_labels(seg, [1, 5], geom_class=geom_class)
+    mask, classes = lab.mask, lab.classes
+    decoded = seg.decode()
+    assert np.array_equal(mask, cable_mask(decoded, [1, 5]))
+    assert np.array_equal(classes, class_map(decoded, geom_class))
+    assert mask.dtype == bool and classes.dtype == np.uint8
+    assert mask.any() and (classes == 6).any()
+    assert not mask[index == 7].any()  # the site that shares a cable geom's id is not cable
+    assert make_labels(seg, []).mask.sum() == 0 and make_labels(seg, [1]).classes is None

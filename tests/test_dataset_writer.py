@@ -54,6 +54,36 @@ def test_png_round_trip_rgb_and_16_bit(tmp_path):
     assert not list(tmp_path.rglob(".*.tmp"))
 
 
+@pytest.mark.parametrize("shape", [(1, 1, 3), (5, 1, 3), (1, 7, 3), (48, 64, 3), (480, 640, 3)])
+def test_photo_png_decodes_to_the_same_pixels_in_two_readers(tmp_path, shape):
+    """The dataset's own camera-PNG writer: OpenCV and Pillow both read back every pixel (RGB order kept)."""
+    from PIL import Image
+
+    rng = np.random.default_rng(shape[0] * 1000 + shape[1])
+    smooth = np.linspace(0, 200, shape[1])[None, :, None] + np.array([0.0, 20.0, 40.0])
+    rgb = np.clip(smooth + rng.normal(0, 6, shape), 0, 255).astype(np.uint8)
+    rgb[0, 0] = (255, 0, 7)  # a wrap-around in the SUB filter's byte difference
+    data = encode_png(rgb, photo=True)
+    (tmp_path / "p.png").write_bytes(data)
+    assert np.array_equal(read_png(tmp_path / "p.png"), rgb)
+    with Image.open(tmp_path / "p.png") as im:
+        assert im.mode == "RGB"
+        assert np.array_equal(np.asarray(im), rgb)
+    assert data == encode_png(np.ascontiguousarray(rgb[::-1][::-1]), photo=True)  # bytes depend on pixels only
+
+
+def test_photo_png_keeps_16_bit_images_and_refuses_other_layouts(tmp_path):
+    from auvsim.dataset.writer import encode_png_photo
+
+    rgb16 = np.random.default_rng(1).integers(0, 65536, (6, 9, 3), dtype=np.uint16)
+    (tmp_path / "p16.png").write_bytes(encode_png(rgb16, photo=True))
+    assert np.array_equal(read_png(tmp_path / "p16.png"), rgb16)
+    with pytest.raises(ValueError, match="uint8"):
+        encode_png_photo(rgb16)
+    with pytest.raises(ValueError, match="uint8"):
+        encode_png_photo(np.zeros((4, 4), np.uint8))
+
+
 def test_coco_file_loads_with_pycocotools(tmp_path):
     from pycocotools.coco import COCO
 

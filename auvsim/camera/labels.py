@@ -5,9 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import cv2
 import mujoco
 import numpy as np
 
+from auvsim.camera.segmentation import SegIndex
 from auvsim.metrics import points_in_quad
 from auvsim.routes import Route
 from auvsim.scene.classes import CLASS_ID, CLASS_NAMES, N_CLASSES, SEG_CLASSES, SegClass
@@ -23,6 +25,7 @@ __all__ = [
     "cable_mask",
     "centreline_px",
     "class_map",
+    "indexed_labels",
     "make_labels",
     "visible_cable",
 ]
@@ -70,6 +73,34 @@ def class_map(segmentation: np.ndarray, geom_class: np.ndarray) -> np.ndarray:
     return np.where(is_geom, table[np.where(is_geom, ids, 0)], np.uint8(0)).astype(np.uint8)
 
 
+def _lookup(index: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """table[index] for a uint8 (H, W) index and a (>= 256,) uint8 table, by cv2.LUT (~10x numpy's gather)."""
+    if index.dtype == np.uint8:
+        return cv2.LUT(index, np.ascontiguousarray(table[:256]))
+    return table[index]
+
+
+def indexed_labels(
+    seg: SegIndex, cable_geom_ids: np.ndarray | list[int], geom_class: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """(cable mask (H, W) bool, class map (H, W) uint8 or None) of an undecoded segmentation render.
+
+    The same labels as `cable_mask` and `class_map` of `seg.decode()`, decided once per segment id (the
+    rows of `seg.lut`) and then looked up per pixel.
+    """
+    objid, objtype = seg.lut[:, 0], seg.lut[:, 1]
+    is_geom = objtype == int(mujoco.mjtObj.mjOBJ_GEOM)
+    ids = np.asarray(list(cable_geom_ids), np.int64)
+    cable_row = is_geom & np.isin(objid, ids[ids >= 0])
+    mask = _lookup(seg.index, cable_row.astype(np.uint8)).view(bool)
+    if geom_class is None:
+        return mask, None
+    table = np.asarray(geom_class, np.uint8)
+    known = is_geom & (objid >= 0) & (objid < len(table))
+    class_row = np.where(known, table[np.where(known, objid, 0)], np.uint8(0)).astype(np.uint8)
+    return mask, _lookup(seg.index, class_row)
+
+
 def centreline_px(mask: np.ndarray, step_px: float = 4.0, min_pixels: int = 10) -> np.ndarray:
     """(K, 2) (u, v) centre of the mask in bins along its principal axis; empty when too few pixels."""
     vs, us = np.nonzero(mask)
@@ -110,17 +141,23 @@ def buried_fraction_in_footprint(
 
 
 def make_labels(
-    segmentation: np.ndarray,
+    segmentation: np.ndarray | SegIndex,
     cable_geom_ids: np.ndarray | list[int],
     route: Route | None = None,
     quad_xy: np.ndarray | None = None,
     exposure: ExposureFn | None = None,
     geom_class: np.ndarray | None = None,
 ) -> FrameLabels:
-    """All labels of one frame (the buried fraction needs the route and the TRUE footprint; classes geom_class)."""
-    mask = cable_mask(segmentation, cable_geom_ids)
+    """All labels of one frame (the buried fraction needs the route and the TRUE footprint; classes geom_class).
+
+    `segmentation` is the decoded (H, W, 2) render or its `SegIndex` (same labels, fewer full-frame passes).
+    """
+    if isinstance(segmentation, SegIndex):
+        mask, classes = indexed_labels(segmentation, cable_geom_ids, geom_class)
+    else:
+        mask = cable_mask(segmentation, cable_geom_ids)
+        classes = class_map(segmentation, geom_class) if geom_class is not None else None
     frac, length = (None, 0.0)
     if route is not None and quad_xy is not None:
         frac, length = buried_fraction_in_footprint(route, quad_xy, exposure)
-    classes = class_map(segmentation, geom_class) if geom_class is not None else None
     return FrameLabels(mask, centreline_px(mask), int(mask.sum()), frac, length, classes)

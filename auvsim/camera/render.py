@@ -6,12 +6,12 @@ import math
 import os
 from dataclasses import dataclass
 
-import cv2
 import mujoco
 import numpy as np
 
 from auvsim.camera.intrinsics import Intrinsics
 from auvsim.camera.optics import GL_LIGHT_LEVEL, Lamp
+from auvsim.camera.segmentation import SegIndex, decode_segmentation, segmentation_index  # noqa: F401 (re-export)
 from auvsim.camera.water import ImageFormation
 from auvsim.config import CameraConfig, WaterConfig
 from auvsim.errors import UserError
@@ -46,6 +46,7 @@ class CameraFrame:
     segmentation: np.ndarray | None  # (H, W, 2) int32 (object id, object type), -1 background
     true_pose: CameraPose | None  # for labels and metrics only; detectors other than the oracle must not read it
     rgb_clean: np.ndarray | None = None  # the render before image formation (datasets, debugging)
+    seg_index: SegIndex | None = None  # the segmentation undecoded (render(seg_index=True), datasets)
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -348,6 +349,10 @@ class CameraRenderer:
 
     def render_segmentation(self, data: mujoco.MjData, update: bool = True) -> np.ndarray:
         """(H, W, 2) int32 (object id, object type); -1 where nothing was hit."""
+        return self.render_segmentation_index(data, update).decode()
+
+    def render_segmentation_index(self, data: mujoco.MjData, update: bool = True) -> SegIndex:
+        """The segmentation pass undecoded (`SegIndex`): what labels need, one lookup per pixel."""
         self._ctx.make_current()
         if update:
             self._update(data)
@@ -364,12 +369,21 @@ class CameraRenderer:
             np.copyto(self._scene.flags, flags)
             for k, cast in enumerate(shadows):
                 self._scene.lights[k].castshadow = cast
-        return decode_segmentation(self._rgb[::-1], self._scene)
+        return segmentation_index(self._rgb[::-1], self._scene)
 
-    def render(self, data: mujoco.MjData, t_s: float, true_pose: CameraPose | None = None) -> CameraFrame:
-        """Render one frame with image formation; `true_pose` travels along for labels and metrics."""
+    def render(
+        self, data: mujoco.MjData, t_s: float, true_pose: CameraPose | None = None, *, seg_index: bool = False
+    ) -> CameraFrame:
+        """Render one frame with image formation; `true_pose` travels along for labels and metrics.
+
+        `seg_index=True` (with segmentation on) returns the segmentation undecoded as `frame.seg_index`
+        (and `frame.segmentation` None): the dataset's labels need only that.
+        """
         rgb, depth = self.render_raw(data)
-        seg = self.render_segmentation(data, update=False) if self.segmentation else None
+        seg, index = None, None
+        if self.segmentation:
+            index = self.render_segmentation_index(data, update=False)
+            seg = None if seg_index else index.decode()
         out = self.water.apply(rgb, depth, self.up_in_camera(data)) if self.water is not None else rgb
         if true_pose is None:
             cam = data.camera(self.camera_name)
@@ -377,28 +391,6 @@ class CameraRenderer:
             h, w = depth.shape
             # Seabed distance along the optical axis at the image centre, made vertical.
             true_pose = CameraPose(np.array(cam.xpos), r, float(depth[h // 2, w // 2]) * float(r[2, 2]))
-        return CameraFrame(t_s, out, depth, seg, true_pose, rgb if self.keep_clean else None)
-
-
-def decode_segmentation(rgb: np.ndarray, scene: mujoco.MjvScene) -> np.ndarray:
-    """(H, W, 2) int32 (object id, object type) from an IDCOLOR render of `scene`; -1 where nothing was hit.
-
-    MuJoCo writes segid + 1 as a 24-bit colour (red the low byte). Only the bytes that can be
-    non-zero for this scene's geom count are widened: red alone below 255 geoms (the usual case
-    once clutter is culled), red + green below 65535, all three above.
-    """
-    ngeom = scene.ngeom
-    if ngeom < 255:
-        seg = rgb[:, :, 0]  # skips widening all three channels (~7 ms a 640x480 frame here)
-    elif ngeom < 65535:
-        seg = np.minimum(rgb[:, :, 0].astype(np.int32) | (rgb[:, :, 1].astype(np.int32) << 8), ngeom)
-    else:
-        img = rgb.astype(np.int32)
-        seg = np.minimum(img[:, :, 0] | (img[:, :, 1] << 8) | (img[:, :, 2] << 16), ngeom)
-    lut = np.full((max(ngeom + 1, 256), 2), -1, np.int32)
-    for g in scene.geoms[:ngeom]:
-        if g.segid != -1:
-            lut[g.segid + 1] = (g.objid, g.objtype)
-    if seg.dtype == np.uint8:  # cv2's two-channel table lookup: ~4x numpy's gather at 640x480
-        return cv2.LUT(cv2.merge([seg, seg]), lut[:256].reshape(256, 1, 2))
-    return lut[seg]
+        return CameraFrame(
+            t_s, out, depth, seg, true_pose, rgb if self.keep_clean else None, index if seg_index else None
+        )

@@ -335,11 +335,12 @@ def render_frame(
 
     true_pose = camera_pose_from_data(model, data, scene.camera_name, pose.altitude_m)
     t_s = index / ctx.cfg.camera.rate_hz
-    frame = ctx.renderer.render(data, t_s, true_pose)
+    # The segmentation undecoded: the mask and class map are one table lookup per pixel from it.
+    frame = ctx.renderer.render(data, t_s, true_pose, seg_index=True)
     quad = footprint_quad(true_pose, ctx.intr)
     geom_class = getattr(scene, "geom_class", None)
     labels = make_labels(
-        frame.segmentation,
+        frame.seg_index,
         scene.cable_geom_ids,
         ctx.route,
         quad,
