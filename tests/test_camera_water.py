@@ -270,6 +270,37 @@ def test_backscatter_equals_a_brute_force_single_scattering_integral():
             )
 
 
+def test_backscatter_per_ray_equals_the_cached_table():
+    """Datasets integrate each ray to its own range (no table): the same values as reading the table.
+
+    Tolerance: float32 rounding of two summation paths, 1e-5 relative (a 8-bit frame's quantum is ~4e-3).
+    """
+    lamps = [
+        Lamp(np.array([0.3, 0.25, 0.0]), np.array([-0.1, -0.1, -1.0]) / np.sqrt(1.02), 2.0, np.radians(50), 10.0),
+        Lamp(np.array([-0.3, 0.25, 0.0]), np.array([0.1, -0.1, -1.0]) / np.sqrt(1.02), 3.0, np.radians(40), 6.0),
+    ]
+    table = formation("5C", lamps)
+    per_ray = formation("5C", lamps)
+    per_ray.cache_backscatter = False
+    rng = np.random.default_rng(2)
+    shape = table._dir.shape[:2]
+    t_samples = table._backscatter_table()[0]
+    ranges = [
+        rng.uniform(0.5, 6.0, shape),  # a seabed at 1-4 m altitude
+        np.full(shape, 0.0),  # at the lens
+        np.full(shape, 1e4),  # beyond the last sample: clipped as the table clips
+        np.full(shape, float(t_samples[40])),  # exactly on a sample (~1.4 m)
+        rng.uniform(0.0, float(t_samples[-1]), shape),
+    ]
+    for r in ranges:
+        r = r.astype(np.float32)
+        want = table.backscatter(r)
+        got = per_ray.backscatter(r)
+        assert per_ray._bs_table is None  # nothing tabulated
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5 * float(want.max()) + 1e-30)
+        assert want.max() > 0 or float(r.max()) == 0.0
+
+
 def test_daylight_veil_is_single_scattered_diffuse_daylight():
     f = formation("5C", daylight=True, route_depth_m=12.0)
     iop = JERLOV["5C"]

@@ -327,3 +327,25 @@ def test_dask_scheduler_gives_the_same_files(dataset, tmp_path):
         res = generate_dataset(_settings(out), scheduler=cluster.scheduler_address, progress=False)
     assert res["complete"]
     assert _files(out) == _files(dataset)
+
+
+def test_class_regions_have_the_bbox_and_rle_of_their_pixels():
+    """Distractor regions (area, COCO bbox, RLE) equal those of each class's own mask, on a non-square map."""
+    from auvsim.camera.labels import CLASS_ID, SEG_CLASSES
+    from auvsim.dataset.generate import class_instances
+    from auvsim.dataset.writer import decode_rle, encode_rle, mask_bbox
+
+    rng = np.random.default_rng(4)
+    ids = [c.id for c in SEG_CLASSES]
+    cmap = rng.choice(np.array(ids[:4], np.uint8), size=(37, 53)).astype(np.uint8)
+    cmap[5:9, 40:47] = CLASS_ID["biota"]  # a small block of one more class, away from the corner
+    out = class_instances(cmap)
+    skipped = {"seabed", "cable", "vehicle"}
+    want = {c.name for c in SEG_CLASSES if c.name not in skipped and (cmap == c.id).any()}
+    assert set(out) == want and "biota" in out and "rock" in out
+    for name, region in out.items():
+        m = cmap == region["id"]
+        assert region["area_px"] == int(m.sum())
+        assert region["bbox_px"] == mask_bbox(m), name
+        assert region["rle"] == encode_rle(m), name
+        assert np.array_equal(decode_rle(region["rle"]), m)

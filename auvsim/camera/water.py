@@ -85,10 +85,16 @@ class ImageFormation:
         *,
         daylight: bool = False,
         iop: WaterIOP | None = None,
+        cache_backscatter: bool = True,
     ) -> None:
         self.cfg = cfg
         self.intr = intr
         self._bs_table: tuple[np.ndarray, np.ndarray] | None = None
+        # True: the backscatter integral is tabulated along every grid ray once per water and lamps, and each
+        # frame reads it (a mission: one water, fixed lamps). False: each frame integrates every ray up to its
+        # own range only (datasets change water and lamps every frame; the samples beyond the seabed are
+        # skipped). Both give the same values (float32 rounding, tests/test_camera_water.py).
+        self.cache_backscatter = bool(cache_backscatter)
         self.rng = rng
         self.route_depth_m = route_depth_m
         self.daylight = bool(daylight)
@@ -193,15 +199,20 @@ class ImageFormation:
         """
         if self._bs_table is not None:
             return self._bs_table
+        t, args = self._backscatter_args()
+        cum = _backscatter_cumulative(self._dir.reshape(-1, 3), t, *args)
+        self._bs_table = (t, cum.reshape(*self._dir.shape[:2], len(t), 3))
+        return self._bs_table
+
+    def _backscatter_args(self) -> tuple[np.ndarray, tuple]:
+        """(t samples (M,), the lamp and water arguments of the backscatter kernels)."""
         n = int(self.cfg.backscatter_samples)
         # Denser near the camera, where the beams enter the view and the light is strongest.
         t = np.concatenate([[0.0], np.geomspace(0.01, max(self._t_max_m, 0.02), n)]).astype(np.float32)
         lamps = self._lamps
         # A soft beam edge: the grid's bilinear upsampling would draw a hard cutoff as a staircase.
         inner = [math.cos(max(lp.cutoff_rad - BEAM_SOFT_EDGE_RAD, 0.0)) for lp in lamps]
-        cum = _backscatter_cumulative(
-            self._dir.reshape(-1, 3),
-            t,
+        return t, (
             np.array([lp.position_cam_m for lp in lamps], np.float32).reshape(-1, 3),
             np.array([lp.axis_cam for lp in lamps], np.float32).reshape(-1, 3),
             np.array([lp.exponent for lp in lamps], np.float32),
@@ -212,13 +223,20 @@ class ImageFormation:
             self.b,
             np.float32(self.cfg.phase_g),
         )
-        self._bs_table = (t, cum.reshape(*self._dir.shape[:2], len(t), 3))
-        return self._bs_table
+
+    def _backscatter_per_ray(self, range_m: np.ndarray) -> np.ndarray:
+        """`backscatter(range_m)` without the table: each grid ray integrated up to its own range only."""
+        t, args = self._backscatter_args()
+        r = np.ascontiguousarray(range_m, np.float32).reshape(-1)
+        out = _backscatter_to_range(self._dir.reshape(-1, 3), r, t, *args)
+        return out.reshape(range_m.shape + (3,))
 
     def backscatter(self, range_m: np.ndarray) -> np.ndarray:
         """(gh, gw, 3) radiance scattered once towards the camera out of the lamps' beams, up to each ray's range."""
         if not self._lamps:
             return np.zeros(range_m.shape + (3,), np.float32)
+        if self._bs_table is None and not self.cache_backscatter:
+            return self._backscatter_per_ray(range_m)
         t, cum = self._backscatter_table()
         r = np.clip(range_m, 0, t[-1])
         j = np.clip(np.searchsorted(t, r), 1, len(t) - 1)
@@ -370,44 +388,92 @@ class ImageFormation:
             img[y0:y1, x0:x1] += (k[..., None] * tot[None, None, :]).astype(np.float32)
 
 
+@numba.njit(cache=True, fastmath=True, inline="always")
+def _integrand(dx, dy, dz, tk, along_k, lamp_pos, lamp_axis, lamp_exp, cos_cut, cos_inner, intensity, c, gg, g, cur):
+    """Into `cur` (3,): the single-scattering integrand at distance tk along the unit ray (dx, dy, dz).
+
+    Per lamp: b p_HG(u . -ray) I beam(u . axis) / d^2 exp(-c (d + t)), the beam cos^n inside the cutoff
+    with a linear ramp (in cosine) to zero over the soft edge; `along_k` is exp(-c t) b, the camera leg.
+    """
+    inv4pi = np.float32(1.0 / (4.0 * math.pi))
+    cur[:] = 0
+    for lp in range(lamp_pos.shape[0]):
+        vx = dx * tk - lamp_pos[lp, 0]
+        vy = dy * tk - lamp_pos[lp, 1]
+        vz = dz * tk - lamp_pos[lp, 2]
+        dist = max(math.sqrt(vx * vx + vy * vy + vz * vz), np.float32(1e-3))
+        ca = (vx * lamp_axis[lp, 0] + vy * lamp_axis[lp, 1] + vz * lamp_axis[lp, 2]) / dist
+        if ca < cos_cut[lp]:
+            continue
+        ramp = min(max((ca - cos_cut[lp]) / max(cos_inner[lp] - cos_cut[lp], 1e-9), 0.0), 1.0)
+        beam = min(max(ca, 0.0), 1.0) ** lamp_exp[lp] * ramp
+        mu = -(vx * dx + vy * dy + vz * dz) / dist  # cosine between the lamp's ray and the way to the camera
+        den = max(1.0 + gg - 2.0 * g * mu, 1e-9)
+        w = intensity[lp] * beam * (1.0 - gg) * inv4pi / (den * math.sqrt(den)) / (dist * dist)
+        for ch in range(3):
+            cur[ch] += w * math.exp(-dist * c[ch]) * along_k[ch]
+
+
 @numba.njit(cache=True, fastmath=True)
 def _backscatter_cumulative(dirs, t, lamp_pos, lamp_axis, lamp_exp, cos_cut, cos_inner, intensity, c, b, g):
     """(R, M, 3) single-scattering integral from the camera to each t sample along each unit ray (R, 3).
 
-    Per lamp: b p_HG(u . -ray) I beam(u . axis) / d^2 exp(-c (d + t)), the beam cos^n inside the cutoff
-    with a linear ramp (in cosine) to zero over the soft edge; trapezoid rule, cumulative from the camera.
-    One loop instead of numpy's (R, M, 3)-sized temporaries: rebuilt every frame when datasets
-    randomise the water and the lamps (it was ~60 % of a dataset frame).
+    The integrand is `_integrand`'s; trapezoid rule, cumulative from the camera. One loop instead of numpy's
+    (R, M, 3)-sized temporaries.
     """
-    n_ray, n_t, n_lamp = dirs.shape[0], t.shape[0], lamp_pos.shape[0]
+    n_ray, n_t = dirs.shape[0], t.shape[0]
     out = np.zeros((n_ray, n_t, 3), np.float32)
-    inv4pi = np.float32(1.0 / (4.0 * math.pi))
     gg = g * g
     prev = np.zeros(3, np.float32)
     cur = np.zeros(3, np.float32)
     along = np.exp(-np.outer(t, c)).astype(np.float32) * b  # exp(-c t) b, the camera leg: the same on every ray
     for r in range(n_ray):
-        dx, dy, dz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
         for k in range(n_t):
-            cur[:] = 0
-            for lp in range(n_lamp):
-                vx = dx * t[k] - lamp_pos[lp, 0]
-                vy = dy * t[k] - lamp_pos[lp, 1]
-                vz = dz * t[k] - lamp_pos[lp, 2]
-                dist = max(math.sqrt(vx * vx + vy * vy + vz * vz), np.float32(1e-3))
-                ca = (vx * lamp_axis[lp, 0] + vy * lamp_axis[lp, 1] + vz * lamp_axis[lp, 2]) / dist
-                if ca < cos_cut[lp]:
-                    continue
-                ramp = min(max((ca - cos_cut[lp]) / max(cos_inner[lp] - cos_cut[lp], 1e-9), 0.0), 1.0)
-                beam = min(max(ca, 0.0), 1.0) ** lamp_exp[lp] * ramp
-                mu = -(vx * dx + vy * dy + vz * dz) / dist  # cosine between the lamp's ray and the way to the camera
-                den = max(1.0 + gg - 2.0 * g * mu, 1e-9)
-                w = intensity[lp] * beam * (1.0 - gg) * inv4pi / (den * math.sqrt(den)) / (dist * dist)
-                for ch in range(3):
-                    cur[ch] += w * math.exp(-dist * c[ch]) * along[k, ch]
+            _integrand(
+                dirs[r, 0], dirs[r, 1], dirs[r, 2], t[k], along[k], lamp_pos, lamp_axis, lamp_exp, cos_cut,
+                cos_inner, intensity, c, gg, g, cur,
+            )  # fmt: skip
             if k > 0:
                 dt = t[k] - t[k - 1]
                 for ch in range(3):
                     out[r, k, ch] = out[r, k - 1, ch] + 0.5 * (cur[ch] + prev[ch]) * dt
             prev[:] = cur
+    return out
+
+
+@numba.njit(cache=True, fastmath=True)
+def _backscatter_to_range(dirs, range_m, t, lamp_pos, lamp_axis, lamp_exp, cos_cut, cos_inner, intensity, c, b, g):
+    """(R, 3) `_backscatter_cumulative` read at each ray's range (linear between samples), as `backscatter` reads it.
+
+    The same trapezoid sums, stopped at the first sample at or beyond the ray's range (clipped to the last
+    sample): the samples behind the seabed, a third or more of them at 1-4 m altitude, are never evaluated.
+    """
+    n_ray, n_t = dirs.shape[0], t.shape[0]
+    out = np.zeros((n_ray, 3), np.float32)
+    gg = g * g
+    prev = np.zeros(3, np.float32)
+    cur = np.zeros(3, np.float32)
+    acc = np.zeros(3, np.float32)
+    last = np.zeros(3, np.float32)
+    along = np.exp(-np.outer(t, c)).astype(np.float32) * b
+    for r in range(n_ray):
+        rr = min(max(range_m[r], np.float32(0.0)), t[n_t - 1])
+        j = 1  # the first sample at or beyond rr, at least 1 (np.searchsorted, then clipped, as in `backscatter`)
+        while j < n_t - 1 and t[j] < rr:
+            j += 1
+        acc[:] = 0
+        for k in range(j + 1):
+            _integrand(
+                dirs[r, 0], dirs[r, 1], dirs[r, 2], t[k], along[k], lamp_pos, lamp_axis, lamp_exp, cos_cut,
+                cos_inner, intensity, c, gg, g, cur,
+            )  # fmt: skip
+            if k > 0:
+                last[:] = acc
+                dt = t[k] - t[k - 1]
+                for ch in range(3):
+                    acc[ch] = acc[ch] + 0.5 * (cur[ch] + prev[ch]) * dt
+            prev[:] = cur
+        w = (rr - t[j - 1]) / (t[j] - t[j - 1])
+        for ch in range(3):
+            out[r, ch] = last[ch] * (np.float32(1.0) - w) + acc[ch] * w
     return out

@@ -125,6 +125,9 @@ def build_context(
     renderer = CameraRenderer(
         model, cfg.camera, scene.camera_name, water=cfg.water, rng=rng, route_depth_m=route.depth_m, segmentation=True
     )
+    # Every frame draws new water and lamps: a backscatter table would be built for one frame and thrown
+    # away, so each frame integrates its rays up to their ranges instead (the same values, fewer samples).
+    renderer.water.cache_backscatter = False
     key = (route_path, cable_diameter_m, seed, id(cfg_dict), clutter)
     tex = CableTexture(model, cfg.scene)
     return RenderContext(
@@ -280,15 +283,31 @@ def cable_in_image(ctx: RenderContext, cam_pos: np.ndarray, r_world_cam: np.ndar
 
 def class_instances(class_map_u8: np.ndarray) -> dict[str, Any]:
     """Per segmentation class present (other than seabed, cable and vehicle): area, bbox and COCO RLE."""
+    import cv2
+    from pycocotools import mask as mask_util
+
     from auvsim.camera.labels import SEG_CLASSES
 
     out: dict[str, Any] = {}
     present = np.bincount(class_map_u8.ravel(), minlength=len(SEG_CLASSES))
+    # COCO RLE runs down the columns: compare in the transposed map, whose C-ordered masks are the F-ordered
+    # (H, W) masks pycocotools reads, instead of one Fortran copy per class (same RLE as `encode_rle`).
+    cm_t = None
     for c in SEG_CLASSES:
         if c.name in ("seabed", "cable", "vehicle") or present[c.id] == 0:
             continue
-        m = class_map_u8 == c.id
-        out[c.name] = {"id": c.id, "area_px": int(present[c.id]), "bbox_px": mask_bbox(m), "rle": encode_rle(m)}
+        if cm_t is None:
+            cm_t = np.ascontiguousarray(class_map_u8.T)
+        m_t = (cm_t == c.id).view(np.uint8)
+        # In the transposed map x runs along the image's rows: (x, y, w, h) there is (y, x, h, w) here.
+        yt, xt, ht, wt = cv2.boundingRect(m_t)
+        rle = mask_util.encode(m_t.T)
+        out[c.name] = {
+            "id": c.id,
+            "area_px": int(present[c.id]),
+            "bbox_px": [int(xt), int(yt), int(wt), int(ht)],
+            "rle": {"size": [int(v) for v in rle["size"]], "counts": rle["counts"].decode("ascii")},
+        }
     return out
 
 

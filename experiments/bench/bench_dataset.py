@@ -16,6 +16,7 @@ import tempfile
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+BARE_DIAMETER_M = 0.025  # cable diameter of every scene measured here (the dataset's is pinned to it)
 
 
 def _cfg_dict(clutter: str) -> dict:
@@ -36,7 +37,7 @@ def bare_render_fps(cfg_dict: dict, route: int, frames: int, seed: int) -> float
     from auvsim.dataset.trajectories import body_position_enu_m
     from auvsim.geometry.rotations import rpy_to_quat
 
-    ctx = build_context(cfg_dict, route, 0.025, seed)
+    ctx = build_context(cfg_dict, route, BARE_DIAMETER_M, seed)
     poses = route_poses(ctx.cfg, ctx.route, frames, seed)
     model, data = ctx.scene.model, ctx.scene.data
     adr = int(model.joint("auv/root").qposadr[0])
@@ -66,7 +67,7 @@ def steady_state(cfg_dict: dict, route: int, frames: int, seed: int) -> dict:
     from auvsim.dataset.generate import build_context, frame_randomization, render_frame, route_poses
     from auvsim.dataset.randomize import RandomizationRanges
 
-    ctx = build_context(cfg_dict, route, 0.025, seed)
+    ctx = build_context(cfg_dict, route, BARE_DIAMETER_M, seed)
     poses = route_poses(ctx.cfg, ctx.route, frames, seed)
     ranges = RandomizationRanges()
     model, data = ctx.scene.model, ctx.scene.data
@@ -89,10 +90,18 @@ def steady_state(cfg_dict: dict, route: int, frames: int, seed: int) -> dict:
         ctx.close()
 
 
-def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int) -> float:
-    """Labelled frames/s of `auvsim dataset` end to end (worker start-up, scene builds, PNGs, labels, COCO, card)."""
+def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int, clutter: str) -> float:
+    """Labelled frames/s of `auvsim dataset` end to end (worker start-up, scene builds, PNGs, labels, COCO, card).
+
+    The dataset draws a clutter preset and a cable diameter per block of frames; here both are pinned to the
+    bare render's (`clutter`, BARE_DIAMETER_M), so that both sides draw the same scene.
+    """
+    import dataclasses
+
+    from auvsim.dataset.randomize import RandomizationRanges
     from auvsim.dataset.shards import DatasetSettings, generate_dataset
 
+    ranges = dataclasses.replace(RandomizationRanges(), clutter_presets=(clutter,), cable_diameters_m=(BARE_DIAMETER_M,))
     with tempfile.TemporaryDirectory() as tmp:
         s = DatasetSettings(
             out_dir=tmp,
@@ -102,6 +111,7 @@ def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int
             seed=seed,
             config=cfg_dict,
             shard_size=50,
+            ranges=ranges,
         )
         t0 = time.perf_counter()
         generate_dataset(s, workers=workers, progress=False)
@@ -122,7 +132,7 @@ def _child(args: argparse.Namespace) -> None:
     if args.child == "bare":
         fps = bare_render_fps(d, args.route, args.frames, args.seed)
     else:
-        fps = dataset_fps(d, args.route, args.frames, args.seed, args.workers)
+        fps = dataset_fps(d, args.route, args.frames, args.seed, args.workers, args.clutter)
     # CPU seconds per frame (all threads, worker processes included): what a machine shared with other
     # jobs cannot distort, unlike wall-clock fps. (The bare figure includes its scene build.)
     print(json.dumps({"fps": fps, "cpu_fps": args.frames / max(_cpu_s() - c0, 1e-9)}))
