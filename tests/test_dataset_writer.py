@@ -111,3 +111,37 @@ def test_coco_file_loads_with_pycocotools(tmp_path):
     (ann,) = coco.loadAnns(coco.getAnnIds())  # the cable-free frame has no annotation
     assert np.array_equal(coco.annToMask(ann).astype(bool), masks[0])
     assert ann["area"] == 4 * 23
+
+
+def test_frame_files_land_in_new_nested_folders_and_empty_masks_have_a_zero_bbox(tmp_path):
+    from auvsim.dataset.writer import write_frame_file
+
+    target = tmp_path / "train" / "images" / "deep" / "0000001.png"
+    write_frame_file(target, b"abc")
+    assert target.read_bytes() == b"abc" and not list(tmp_path.rglob(".*.tmp"))
+    assert mask_bbox(np.zeros((4, 6), bool)) == [0, 0, 0, 0]
+    one = np.zeros((4, 6), bool)
+    one[2, 5] = True
+    assert mask_bbox(one) == [5, 2, 1, 1]
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (3, 1), (1, 9), (120, 160)])
+def test_label_png_decodes_to_the_same_values_in_two_readers(tmp_path, shape):
+    from PIL import Image
+
+    rng = np.random.default_rng(shape[1])
+    for labels in (rng.integers(0, 9, shape).astype(np.uint8), (rng.random(shape) < 0.3).astype(np.uint8) * 255):
+        data = encode_png(labels)
+        (tmp_path / "m.png").write_bytes(data)
+        assert np.array_equal(read_png(tmp_path / "m.png"), labels)
+        with Image.open(tmp_path / "m.png") as im:
+            assert im.mode == "L" and np.array_equal(np.asarray(im), labels)
+        assert data == encode_png(labels.copy())
+
+
+def test_label_png_refuses_other_layouts():
+    from auvsim.dataset.writer import encode_png_labels
+
+    for bad in (np.zeros((4, 4), np.uint16), np.zeros((4, 4, 3), np.uint8), np.zeros(4, np.uint8)):
+        with pytest.raises(ValueError, match="uint8"):
+            encode_png_labels(bad)

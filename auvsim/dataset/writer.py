@@ -21,7 +21,8 @@ PNG_COMPRESSION = 1
 # filter and deflated by ISA-L (Intel's deflate, `isal` package) at level 1: 2.7 ms a 640x480 frame against
 # 7.7 ms for OpenCV's fastest setting (Huffman-only, SUB) and 20 ms for zlib level 1, 2 % larger than the
 # former (544 vs 532 kB) and 10 % smaller than the latter (measured here, 2 cores, Mesa llvmpipe box).
-PHOTO_DEFLATE_LEVEL = 1
+# Masks and class maps take the same writer without a row filter (`encode_png_labels`).
+ISAL_DEFLATE_LEVEL = 1
 # 16-bit camera images (camera.bit_depth 16) go through OpenCV: Huffman-only with the SUB filter.
 PNG_PHOTO_PARAMS = [
     cv2.IMWRITE_PNG_COMPRESSION,
@@ -30,16 +31,6 @@ PNG_PHOTO_PARAMS = [
     cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
     cv2.IMWRITE_PNG_FILTER,
     cv2.IMWRITE_PNG_FILTER_SUB,
-]
-# Masks and class maps: long runs of one value, for which zlib's RLE strategy without PNG row filters is
-# ~4x faster than level 1 with the default adaptive filters and ~2-3x smaller (measured on 640x480 maps here).
-PNG_LABEL_PARAMS = [
-    cv2.IMWRITE_PNG_COMPRESSION,
-    1,
-    cv2.IMWRITE_PNG_STRATEGY,
-    cv2.IMWRITE_PNG_STRATEGY_RLE,
-    cv2.IMWRITE_PNG_FILTER,
-    cv2.IMWRITE_PNG_FILTER_NONE,
 ]
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 COCO_CATEGORY = {"id": 1, "name": "cable", "supercategory": "infrastructure"}
@@ -69,8 +60,6 @@ def encode_png_photo(rgb: np.ndarray) -> bytes:
 
     PNG stores RGB as it is, so no channel swap is needed; the bytes depend on the pixels only.
     """
-    from isal import isal_zlib
-
     img = np.ascontiguousarray(rgb)
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"encode_png_photo: expected (H, W, 3) uint8, got shape {img.shape} and dtype {img.dtype}")
@@ -81,23 +70,46 @@ def encode_png_photo(rgb: np.ndarray) -> bytes:
     filt[:, 0] = 1
     filt[:, 1:4] = rows[:, :3]
     np.subtract(rows[:, 3:], rows[:, :-3], out=filt[:, 4:])
-    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)  # 8 bits, truecolour, deflate, adaptive filters, no interlace
-    idat = isal_zlib.compress(filt.data, PHOTO_DEFLATE_LEVEL)
+    return _png_from_rows(filt, w, h, colour_type=2)
+
+
+def encode_png_labels(label_map: np.ndarray) -> bytes:
+    """PNG bytes (8-bit grey, no row filter, ISA-L deflate) of an (H, W) uint8 mask or class map.
+
+    Label maps are long runs of one value: 0.06 ms and 1.5 kB a 640x480 class map here, against 0.7 ms
+    and 4.5 kB for OpenCV's fastest setting (zlib RLE strategy, no filter).
+    """
+    img = np.asarray(label_map)
+    if img.dtype != np.uint8 or img.ndim != 2:
+        raise ValueError(f"encode_png_labels: expected (H, W) uint8, got shape {img.shape} and dtype {img.dtype}")
+    h, w = img.shape
+    filt = np.zeros((h, 1 + w), np.uint8)  # filter type 0 (none) in the first byte of each row
+    filt[:, 1:] = img
+    return _png_from_rows(filt, w, h, colour_type=0)
+
+
+def _png_from_rows(filtered: np.ndarray, w: int, h: int, colour_type: int) -> bytes:
+    """A PNG of 8-bit rows already prefixed with their filter byte: IHDR, one ISA-L deflated IDAT, IEND."""
+    from isal import isal_zlib
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, colour_type, 0, 0, 0)  # deflate, adaptive filters, no interlace
+    idat = isal_zlib.compress(filtered.data, ISAL_DEFLATE_LEVEL)
     return _PNG_SIGNATURE + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", idat) + _png_chunk(b"IEND", b"")
 
 
 def encode_png(img: np.ndarray, photo: bool = False) -> bytes:
     """PNG bytes of an (H, W) or (H, W, 3) image; RGB input is stored as RGB (OpenCV wants BGR).
 
-    `photo=True` picks the fast encoder for noisy 8-bit camera images (`encode_png_photo`).
+    8-bit camera images (`photo=True`) and 8-bit label maps take the ISA-L writers (`encode_png_photo`,
+    `encode_png_labels`); the rest (16-bit images and depth, 8-bit RGB without `photo`) OpenCV.
     """
     if photo and img.dtype == np.uint8 and img.ndim == 3:
         return encode_png_photo(img)
+    if img.dtype == np.uint8 and img.ndim == 2:
+        return encode_png_labels(img)
     arr = img[..., ::-1] if img.ndim == 3 else img
     if photo:
         params = PNG_PHOTO_PARAMS
-    elif img.dtype == np.uint8 and img.ndim == 2:
-        params = PNG_LABEL_PARAMS
     else:  # 16-bit depth: smooth, where the row filters pay
         params = [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), params)
