@@ -94,3 +94,27 @@ def test_labels_of_an_undecoded_render_equal_those_of_the_decoded_one(dtype):
     assert mask.any() and (classes == 6).any()
     assert not mask[index == 7].any()  # the site that shares a cable geom's id is not cable
     assert make_labels(seg, []).mask.sum() == 0 and make_labels(seg, [1]).classes is None
+
+
+def test_buried_share_under_the_footprint_counts_route_samples_and_follows_the_exposure():
+    from auvsim.camera.labels import buried_fraction_in_footprint, visible_cable
+    from auvsim.metrics import points_in_quad
+    from auvsim.routes import reference_route
+
+    route = reference_route(1, seed=0)
+    a, b = route.buried_intervals_m[0]
+    mid = route.points_enu_m[np.searchsorted(route.arc_m, 0.5 * (a + b)), :2]
+    half = 0.5 * (b - a)  # a square footprint twice the buried stretch wide, centred on it
+    quad = mid[None, :] + half * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+    inside = points_in_quad(route.points_enu_m[:, :2], quad)
+    frac, length = buried_fraction_in_footprint(route, quad)
+    assert 0.0 < frac < 1.0
+    assert frac == pytest.approx(float(np.mean(route.is_buried(route.arc_m[inside]))))
+    assert length == pytest.approx(int(inside.sum()) * route.spacing_m)
+    # With an exposure profile: visible where exposure >= threshold (here everything is half exposed).
+    assert visible_cable(route, lambda s: np.full(len(s), 0.5)).all()
+    assert not visible_cable(route, lambda s: np.full(len(s), 0.49)).any()
+    frac_all, _ = buried_fraction_in_footprint(route, quad, lambda s: np.zeros(len(s)))
+    assert frac_all == 1.0
+    assert buried_fraction_in_footprint(route, quad + 1e5) == (None, 0.0)
+    assert make_labels(np.full((4, 4, 2), -1, np.int32), [1], route, quad + 1e5).cable_in_footprint_m == 0.0
