@@ -119,6 +119,11 @@ def test_frame_files_land_in_new_nested_folders_and_empty_masks_have_a_zero_bbox
     target = tmp_path / "train" / "images" / "deep" / "0000001.png"
     write_frame_file(target, b"abc")
     assert target.read_bytes() == b"abc" and not list(tmp_path.rglob(".*.tmp"))
+    import os
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~mask  # readable by others as a plain open() would make it
     assert mask_bbox(np.zeros((4, 6), bool)) == [0, 0, 0, 0]
     one = np.zeros((4, 6), bool)
     one[2, 5] = True

@@ -148,9 +148,12 @@ def write_frame_file(path: Path, data: bytes) -> None:
     import os
     import tempfile
 
+    from auvsim.atomic import _umask
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # the mode open() would give, not mkstemp's 0600 (as atomic_write_bytes)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
