@@ -70,6 +70,9 @@ def test_photo_png_decodes_to_the_same_pixels_in_two_readers(tmp_path, shape):
         assert im.mode == "RGB"
         assert np.array_equal(np.asarray(im), rgb)
     assert data == encode_png(np.ascontiguousarray(rgb[::-1][::-1]), photo=True)  # bytes depend on pixels only
+    from auvsim.dataset.writer import encode_png_photo
+
+    assert data == encode_png_photo(rgb)  # camera frames take the ISA-L writer
 
 
 def test_photo_png_keeps_16_bit_images_and_refuses_other_layouts(tmp_path):
@@ -134,6 +137,8 @@ def test_frame_files_land_in_new_nested_folders_and_empty_masks_have_a_zero_bbox
 def test_label_png_decodes_to_the_same_values_in_two_readers(tmp_path, shape):
     from PIL import Image
 
+    from auvsim.dataset.writer import encode_png_labels
+
     rng = np.random.default_rng(shape[1])
     for labels in (rng.integers(0, 9, shape).astype(np.uint8), (rng.random(shape) < 0.3).astype(np.uint8) * 255):
         data = encode_png(labels)
@@ -141,7 +146,7 @@ def test_label_png_decodes_to_the_same_values_in_two_readers(tmp_path, shape):
         assert np.array_equal(read_png(tmp_path / "m.png"), labels)
         with Image.open(tmp_path / "m.png") as im:
             assert im.mode == "L" and np.array_equal(np.asarray(im), labels)
-        assert data == encode_png(labels.copy())
+        assert data == encode_png(labels.copy()) == encode_png_labels(labels)  # label maps take the ISA-L writer
 
 
 def test_label_png_refuses_other_layouts():
