@@ -3,6 +3,8 @@
 Each measurement runs in a fresh process, because Mesa reads llvmpipe's thread count (LP_NUM_THREADS) once,
 when the process creates its first GL context. The bare render is measured both at Mesa's default thread
 count and single-threaded (LP_NUM_THREADS=0, what the dataset workers use); the faster is the baseline.
+Both sides draw the same scene: the route, the `--clutter` preset and a 0.025 m cable (the dataset's
+per-block clutter and diameter draws are pinned to those), 640x480, the same poses.
 """
 
 from __future__ import annotations
@@ -101,7 +103,9 @@ def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int
     from auvsim.dataset.randomize import RandomizationRanges
     from auvsim.dataset.shards import DatasetSettings, generate_dataset
 
-    ranges = dataclasses.replace(RandomizationRanges(), clutter_presets=(clutter,), cable_diameters_m=(BARE_DIAMETER_M,))
+    ranges = dataclasses.replace(
+        RandomizationRanges(), clutter_presets=(clutter,), cable_diameters_m=(BARE_DIAMETER_M,)
+    )
     with tempfile.TemporaryDirectory() as tmp:
         s = DatasetSettings(
             out_dir=tmp,
