@@ -19,8 +19,8 @@ import numpy as np
 PNG_COMPRESSION = 1
 # Camera images are noisy, where zlib's match search is wasted. They are written as PNG with the SUB row
 # filter and deflated by ISA-L (Intel's deflate, `isal` package) at level 1: 2.7 ms a 640x480 frame against
-# 7.7 ms for OpenCV's fastest setting (Huffman-only, SUB) and 20 ms for zlib level 1, 2 % larger than the
-# former (544 vs 532 kB) and 10 % smaller than the latter (measured here, 2 cores, Mesa llvmpipe box).
+# 7.7 ms for OpenCV's fastest setting (Huffman-only, SUB) and 20 ms for zlib level 1; 4 % larger than the
+# former on dataset frames (535 vs 514 kB, typical clutter, 12 frames) and ~10 % smaller than the latter.
 # Masks and class maps take the same writer without a row filter (`encode_png_labels`).
 ISAL_DEFLATE_LEVEL = 1
 # 16-bit camera images (camera.bit_depth 16) go through OpenCV: Huffman-only with the SUB filter.
@@ -76,8 +76,8 @@ def encode_png_photo(rgb: np.ndarray) -> bytes:
 def encode_png_labels(label_map: np.ndarray) -> bytes:
     """PNG bytes (8-bit grey, no row filter, ISA-L deflate) of an (H, W) uint8 mask or class map.
 
-    Label maps are long runs of one value: 0.06 ms and 1.5 kB a 640x480 class map here, against 0.7 ms
-    and 4.5 kB for OpenCV's fastest setting (zlib RLE strategy, no filter).
+    Label maps are long runs of one value: 0.06 ms a 640x480 map here against 0.7 ms for OpenCV's fastest
+    setting (zlib RLE strategy, no filter); mask + class map 3.1 kB a dataset frame against 2.4 kB.
     """
     img = np.asarray(label_map)
     if img.dtype != np.uint8 or img.ndim != 2:
