@@ -118,3 +118,20 @@ def test_buried_share_under_the_footprint_counts_route_samples_and_follows_the_e
     assert frac_all == 1.0
     assert buried_fraction_in_footprint(route, quad + 1e5) == (None, 0.0)
     assert make_labels(np.full((4, 4, 2), -1, np.int32), [1], route, quad + 1e5).cable_in_footprint_m == 0.0
+
+
+def test_label_edge_cases_users_hit():
+    """Ids above every cable id are not cable; no route or no footprint: no buried share; 10 pixels: a centreline."""
+    seg = _seg(np.array([[3, 9, -1, 4]]))
+    np.testing.assert_array_equal(cable_mask(seg, [3]), [[True, False, False, False]])
+    lab = make_labels(seg, [3])
+    assert lab.buried_fraction is None and lab.cable_in_footprint_m == 0.0
+    from auvsim.routes import reference_route
+
+    only_route = make_labels(seg, [3], route=reference_route(1, seed=0))  # a route but no footprint
+    assert only_route.buried_fraction is None and only_route.cable_in_footprint_m == 0.0
+    mask = np.zeros((12, 12), bool)
+    mask[5, :10] = True  # exactly the 10 pixels a centreline needs
+    assert len(centreline_px(mask)) > 0
+    mask[5, 9] = False
+    assert len(centreline_px(mask)) == 0
