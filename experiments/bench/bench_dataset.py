@@ -171,6 +171,9 @@ def main() -> None:
         print(f"(scene.clutter {args.clutter!r} not in this tree: {', '.join(clutter_presets())}; using none)")
         args.clutter = "none"
     print(f"cores: {os.cpu_count()}, frames: {args.frames}, route: {args.route}, 640x480, clutter: {args.clutter}")
+    # Untimed warm-up: the first process after a code change compiles the numba kernels into their disk
+    # cache (seconds) and may build the clutter mesh cache; whichever timed run came first would pay for it.
+    _run("dataset", argparse.Namespace(**{**vars(args), "frames": 4}), None, 1)
     bare_default = _run("bare", args, None)
     bare_single = _run("bare", args, "0")
     base = max(bare_default["fps"], bare_single["fps"])
