@@ -5,6 +5,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import struct
+import zlib
 from collections import Counter
 from collections.abc import Iterable
 from pathlib import Path
@@ -13,10 +15,15 @@ from typing import Any
 import cv2
 import numpy as np
 
-# PNG zlib level 1 (masks, depth: long runs compress fast). Camera images are noisy, where zlib's match
-# search is wasted: Huffman-only coding with the SUB filter is ~4x faster than level 1 and ~5 % smaller
-# (measured on 640x480 frames here). Both stay deterministic.
+# PNG zlib level 1 for 16-bit depth (smooth: the row filters and the match search pay).
 PNG_COMPRESSION = 1
+# Camera images are noisy, where zlib's match search is wasted. They are written as PNG with the SUB row
+# filter and deflated by ISA-L (Intel's deflate, `isal` package) at level 1: 2.7 ms a 640x480 frame against
+# 7.7 ms for OpenCV's fastest setting (Huffman-only, SUB) and 20 ms for zlib level 1; 4 % larger than the
+# former on dataset frames (535 vs 514 kB, typical clutter, 12 frames) and ~10 % smaller than the latter.
+# Masks and class maps take the same writer without a row filter (`encode_png_labels`).
+ISAL_DEFLATE_LEVEL = 1
+# 16-bit camera images (camera.bit_depth 16) go through OpenCV: Huffman-only with the SUB filter.
 PNG_PHOTO_PARAMS = [
     cv2.IMWRITE_PNG_COMPRESSION,
     1,
@@ -25,16 +32,7 @@ PNG_PHOTO_PARAMS = [
     cv2.IMWRITE_PNG_FILTER,
     cv2.IMWRITE_PNG_FILTER_SUB,
 ]
-# Masks and class maps: long runs of one value, for which zlib's RLE strategy without PNG row filters is
-# ~4x faster than level 1 with the default adaptive filters and ~2-3x smaller (measured on 640x480 maps here).
-PNG_LABEL_PARAMS = [
-    cv2.IMWRITE_PNG_COMPRESSION,
-    1,
-    cv2.IMWRITE_PNG_STRATEGY,
-    cv2.IMWRITE_PNG_STRATEGY_RLE,
-    cv2.IMWRITE_PNG_FILTER,
-    cv2.IMWRITE_PNG_FILTER_NONE,
-]
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 COCO_CATEGORY = {"id": 1, "name": "cable", "supercategory": "infrastructure"}
 
 
@@ -53,16 +51,65 @@ def coco_categories() -> list[dict[str, Any]]:
     return cats
 
 
+def _png_chunk(kind: bytes, payload: bytes) -> bytes:
+    return struct.pack(">I", len(payload)) + kind + payload + struct.pack(">I", zlib.crc32(kind + payload))
+
+
+def encode_png_photo(rgb: np.ndarray) -> bytes:
+    """PNG bytes (8-bit RGB, SUB row filter, ISA-L deflate) of an (H, W, 3) uint8 image; any PNG reader decodes it.
+
+    PNG stores RGB as it is, so no channel swap is needed; the bytes depend on the pixels only.
+    """
+    img = np.ascontiguousarray(rgb)
+    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+        raise ValueError(f"encode_png_photo: expected (H, W, 3) uint8, got shape {img.shape} and dtype {img.dtype}")
+    h, w = img.shape[:2]
+    rows = img.reshape(h, 3 * w)
+    # Each row: filter type 1 (SUB), then every byte minus the same channel's byte one pixel left (mod 256).
+    filt = np.empty((h, 1 + 3 * w), np.uint8)
+    filt[:, 0] = 1
+    filt[:, 1:4] = rows[:, :3]
+    np.subtract(rows[:, 3:], rows[:, :-3], out=filt[:, 4:])
+    return _png_from_rows(filt, w, h, colour_type=2)
+
+
+def encode_png_labels(label_map: np.ndarray) -> bytes:
+    """PNG bytes (8-bit grey, no row filter, ISA-L deflate) of an (H, W) uint8 mask or class map.
+
+    Label maps are long runs of one value: 0.06 ms a 640x480 map here against 0.7 ms for OpenCV's fastest
+    setting (zlib RLE strategy, no filter); mask + class map 3.1 kB a dataset frame against 2.4 kB.
+    """
+    img = np.asarray(label_map)
+    if img.dtype != np.uint8 or img.ndim != 2:
+        raise ValueError(f"encode_png_labels: expected (H, W) uint8, got shape {img.shape} and dtype {img.dtype}")
+    h, w = img.shape
+    filt = np.zeros((h, 1 + w), np.uint8)  # filter type 0 (none) in the first byte of each row
+    filt[:, 1:] = img
+    return _png_from_rows(filt, w, h, colour_type=0)
+
+
+def _png_from_rows(filtered: np.ndarray, w: int, h: int, colour_type: int) -> bytes:
+    """A PNG of 8-bit rows already prefixed with their filter byte: IHDR, one ISA-L deflated IDAT, IEND."""
+    from isal import isal_zlib
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, colour_type, 0, 0, 0)  # deflate, adaptive filters, no interlace
+    idat = isal_zlib.compress(filtered.data, ISAL_DEFLATE_LEVEL)
+    return _PNG_SIGNATURE + _png_chunk(b"IHDR", ihdr) + _png_chunk(b"IDAT", idat) + _png_chunk(b"IEND", b"")
+
+
 def encode_png(img: np.ndarray, photo: bool = False) -> bytes:
     """PNG bytes of an (H, W) or (H, W, 3) image; RGB input is stored as RGB (OpenCV wants BGR).
 
-    `photo=True` picks the fast settings for noisy camera images.
+    8-bit camera images (`photo=True`) and 8-bit label maps take the ISA-L writers (`encode_png_photo`,
+    `encode_png_labels`); the rest (16-bit images and depth, 8-bit RGB without `photo`) OpenCV.
     """
+    if photo and img.dtype == np.uint8 and img.ndim == 3:
+        return encode_png_photo(img)
+    if img.dtype == np.uint8 and img.ndim == 2:
+        return encode_png_labels(img)
     arr = img[..., ::-1] if img.ndim == 3 else img
     if photo:
         params = PNG_PHOTO_PARAMS
-    elif img.dtype == np.uint8 and img.ndim == 2:
-        params = PNG_LABEL_PARAMS
     else:  # 16-bit depth: smooth, where the row filters pay
         params = [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(arr), params)
@@ -101,9 +148,12 @@ def write_frame_file(path: Path, data: bytes) -> None:
     import os
     import tempfile
 
+    from auvsim.atomic import _umask
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # the mode open() would give, not mkstemp's 0600 (as atomic_write_bytes)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
