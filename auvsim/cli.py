@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import math
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -63,6 +64,10 @@ def print_table(rows: list[dict[str, Any]], file: Any = None) -> None:
 
 
 def _fmt(v: Any) -> str:
+    # A value that is undefined (precision with no detections) reads the same whether it was computed (NaN)
+    # or loaded back from a resumed JSON file (null).
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
     if isinstance(v, float):
         return f"{v:.4g}" if abs(v) < 1e-3 and v != 0 else f"{v:.2f}"
     return str(v)

@@ -132,3 +132,11 @@ def test_every_warning_is_one_line(tmp_path):
     assert lines[1] == "auvsim: warning: /x/r.json: invalid result record (a); the run will be repeated"
     assert lines[2].startswith("auvsim: warning: RuntimeWarning: divide by zero") and "<string>:7" in lines[2]
     assert len(lines) == 3
+
+
+def test_table_shows_undefined_values_alike_computed_or_resumed(capsys):
+    from auvsim.cli import print_table
+
+    print_table([{"precision": float("nan"), "recall": 0.5}, {"precision": None, "recall": 0.25}])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split() for line in lines[1:]] == [["-", "0.50"], ["-", "0.25"]]
