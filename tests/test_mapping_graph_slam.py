@@ -98,12 +98,24 @@ def test_the_gate_rejects_a_point_beyond_gate_sigma_innovation_sigmas(y, accepte
     m.add_observation(_obs([[100.0, y]], nav, SIGMA_D), nav)
     post = m.update(nav)
     assert m.last_info.rejected_points == int(not accepted)
+    assert m.last_info.new_factors == (2 if accepted else 0)  # a wholly gated frame adds no factor at all
     assert m.n_poses == int(accepted) and bool(m.observed[100]) is accepted
     if accepted:
         assert post.world_mean_m[100] == pytest.approx(y, abs=0.1)
     else:
         np.testing.assert_array_equal(post.world_mean_m, before.world_mean_m)
         np.testing.assert_array_equal(post.normal_sigma_m, before.normal_sigma_m)
+
+
+def test_a_gate_below_one_sigma_still_gates():
+    """gate_sigma = 0.5 (accepted range starts above 0): a point 0.8 sigma off is rejected, one 0.3 sigma off kept."""
+    for z, accepted in ((0.8, False), (0.3, True)):
+        m = CableMapper(_prior(200.0, SIGMA_P), _cfg(gate_sigma=0.5))
+        y = z * np.hypot(SIGMA_P, SIGMA_D)
+        nav = _nav(100.0, y, sigma=SIGMA_N)
+        m.add_observation(_obs([[100.0, y]], nav, SIGMA_D), nav)
+        m.update(nav)
+        assert (m.last_info.rejected_points, bool(m.observed[100])) == (int(not accepted), accepted)
 
 
 def test_points_beyond_the_mapped_stretch_are_rejected_and_the_rest_of_the_frame_is_kept():
