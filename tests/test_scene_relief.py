@@ -226,8 +226,9 @@ def test_scour_along_is_zero_outside_the_exposed_stretch_before_the_transition()
 
 
 def test_relief_over_its_triangle_budget_is_a_config_error():
-    with pytest.raises(ConfigError, match="relief_max_triangles = 1000"):
-        build_terrain(_route(), _cfg("scene.relief_max_triangles=1000").scene)
+    with pytest.raises(ConfigError, match="relief_max_triangles = 1000") as err:
+        build_scene(_route(), _cfg("scene.relief_max_triangles=1000", "scene.tile_length_m=0"), cache_dir=None)
+    assert len(str(err.value).splitlines()) == 1
 
 
 @pytest.mark.parametrize(
@@ -265,14 +266,17 @@ def test_relief_normals_follow_the_drawn_slopes_of_ripples_and_pit_walls():
             t.height_m(xy[:, 0], xy[:, 1] + h) - t.height_m(xy[:, 0], xy[:, 1] - h),
         ]
     ) / (2 * h)
-    nrm = rel.normals_enu[c, p, q]
+    fine = rel.fine(c)
+    nrm = fine.normals_enu[np.arange(len(c)), p, q]
     slope = -nrm[:, :2] / nrm[:, 2:3]
     assert np.allclose(np.linalg.norm(nrm, axis=1), 1.0)
     err = np.linalg.norm(slope - fd, axis=1)
     relief_slope = np.linalg.norm(fd - (-np.asarray(t.normals_enu()).reshape(*t.shape, 3)[0, 0, :2]), axis=1)
     assert np.percentile(relief_slope, 90) > 0.1  # ripples and pit walls really tilt the surface
     assert np.percentile(err, 95) < 0.04  # normals agree with the facets the renderer draws
-    in_pit = rel.pit_m[c, p, q] > 0.2 * scene_cfg().scour_depth_diameters * scene_cfg().cable_diameter_m
+    in_pit = (
+        fine.pit_m[np.arange(len(c)), p, q] > 0.2 * scene_cfg().scour_depth_diameters * scene_cfg().cable_diameter_m
+    )
     assert in_pit.sum() > 5 and np.max(err[in_pit]) < 0.05
 
 
@@ -289,6 +293,9 @@ def test_scour_faces_are_exactly_the_pit_and_the_budget_counts_every_triangle():
         assert np.all(below[tile.scour_faces].any(axis=1))  # every scour face touches the pit
         assert not np.any(below[tile.faces])  # no other face does
     assert n_faces == t.relief.triangles > 0
-    build_terrain(_route(), _cfg("scene.relief_halfwidth_m=0", f"scene.relief_max_triangles={n_faces}").scene)
+    relief_tiles(
+        t, sc.relief_tile_m, sc=_cfg("scene.relief_halfwidth_m=0", f"scene.relief_max_triangles={n_faces}").scene
+    )
     with pytest.raises(ConfigError, match=f"needs {n_faces} triangles"):
-        build_terrain(_route(), _cfg("scene.relief_halfwidth_m=0", f"scene.relief_max_triangles={n_faces - 1}").scene)
+        over = _cfg("scene.relief_halfwidth_m=0", f"scene.relief_max_triangles={n_faces - 1}").scene
+        relief_tiles(t, sc.relief_tile_m, sc=over)

@@ -206,7 +206,7 @@ class SceneConfig:
         4.0, lo=0.5, hi=100.0, doc="ripple / scour geometry is one geom per tile this wide, culled near the camera"
     )
     relief_max_triangles: int = knob(
-        4_000_000, lo=0, hi=50_000_000, doc="triangle budget of the ripple / scour geometry (build fails beyond)"
+        4_000_000, lo=0, hi=50_000_000, doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)"
     )
     cable_fouling: float = knob(
         -1.0, lo=-1.0, hi=1.0, doc="share of the cable surface under biofouling (1 = fully fouled); -1 = preset"

@@ -291,9 +291,17 @@ def terrain_texture(route: Route, sc: SceneConfig) -> np.ndarray:
 
 
 def _add_terrain(
-    spec: mujoco.MjSpec, terrain: TerrainGrid, route: Route, sc: SceneConfig, img: np.ndarray | None = None
+    spec: mujoco.MjSpec,
+    terrain: TerrainGrid,
+    route: Route,
+    sc: SceneConfig,
+    img: np.ndarray | None = None,
+    relief_along_m: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, list[tuple[list[str], str, np.ndarray, float]]]:
-    """Sediment texture and terrain meshes; returns (texture, per relief tile (fine geoms, coarse patch, centre, radius))."""
+    """Sediment texture and terrain meshes; returns (texture, per relief tile (fine geoms, coarse patch, centre, radius)).
+
+    `relief_along_m`: the along range (truth cable frame) whose relief tiles to mesh; None: all of them.
+    """
     ripple = ripple_field(route.seabed)
     tile_m = sc.texture_ripple_periods * ripple.wavelength_m
     img = terrain_texture(route, sc) if img is None else img
@@ -307,7 +315,7 @@ def _add_terrain(
     verts = terrain.vertices_enu_m()
     texcoords = ripple_texcoords(verts[:, :2], ripple, tile_m)
     normals, faces = terrain.normals_enu(), terrain.faces()
-    tiles = relief_tiles(terrain, sc.relief_tile_m)
+    tiles = relief_tiles(terrain, sc.relief_tile_m, relief_along_m, sc)
     keep = np.ones(len(faces), bool)
     for t in tiles:
         keep[t.coarse_faces] = False
@@ -560,17 +568,19 @@ def render_scene(
     clutter_geoms: np.ndarray | None = None,
     texture_rgb: np.ndarray | None = None,
     cache_hit: bool = False,
+    relief_along_m: tuple[float, float] | None = None,
 ) -> Scene:
     """Compile the render model of `src` holding the given cable chunks, mounds, terrain rows and clutter geoms.
 
     `cable_chunks`: (chunk index, vertices, normals, texcoords, faces) per chunk, `chunk_arc_m` their arc ranges;
     `mounds`: `scene_mound_meshes` entries of those chunks; `clutter_geoms` None: all of them. The terrain
-    (bounded by its triangle budget) and its relief tiles are always whole.
+    (bounded by its triangle budget) is always whole; its relief tiles are those reaching into
+    `relief_along_m` (truth cable frame along range; None: all of them, within `scene.relief_max_triangles`).
     Clip planes and extent are the whole terrain's whatever the subset, so a subset draws the same pixels.
     """
     route, cfg, terrain, sc = src.route, src.cfg, src.terrain, src.cfg.scene
     spec = _new_spec(f"auvsim_{route.name}", cfg)
-    img, relief_names = _add_terrain(spec, terrain, route, sc, texture_rgb)
+    img, relief_names = _add_terrain(spec, terrain, route, sc, texture_rgb, relief_along_m)
     cable_names = _add_cable(spec, cable_chunks, sc, src.fouling)
     mound_names, mound_chunks = _add_mounds(spec, mounds)
     clut = src.clutter

@@ -477,8 +477,20 @@ def clutter_cache_key(route: Route, terrain: TerrainGrid, profile: CableProfile,
         if f.name.startswith(("clutter", "texture_ripple", "cable_diameter", "cable_fouling", "seed"))
     }
     h.update(json.dumps({"version": CLUTTER_VERSION, "shallow": shallow, **knobs}, sort_keys=True).encode())
-    relief = terrain.relief.z_m if terrain.relief is not None else np.zeros(0)  # clutter drapes on the relief
-    for arr in (route.points_enu_m, terrain.z_m, profile.centre_enu_m, relief):
+    # Clutter drapes on the relief. Its fine cells are computed lazily, as a pure function of the terrain, the route
+    # and these knobs: hash those, the refined cells and (for a change in the relief code) the first and last one.
+    rel = terrain.relief
+    relief: list[np.ndarray] = [np.zeros(0)]
+    if rel is not None:
+        rk = {
+            f.name: getattr(sc, f.name)
+            for f in dataclasses.fields(sc)
+            if f.name.startswith(("relief", "scour", "transition"))
+        }
+        h.update(json.dumps({"relief_k": rel.k, **rk}, sort_keys=True).encode())
+        ends = np.unique([0, len(rel.cells_ij) - 1]) if len(rel.cells_ij) else np.zeros(0, int)
+        relief = [rel.cells_ij, np.asarray(route.buried_intervals_m, float), rel.fine(ends).z_m]
+    for arr in (route.points_enu_m, terrain.z_m, profile.centre_enu_m, *relief):
         h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
     h.update(np.array([terrain.a0_m, terrain.n0_m, terrain.da_m, terrain.dn_m, *terrain.frame.origin_xy_m]).tobytes())
     h.update(np.array([terrain.frame.bearing_rad, route.seabed.ripple_wavelength_m, route.seabed.seed]).tobytes())

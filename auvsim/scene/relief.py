@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -16,6 +17,57 @@ AXIS_SAMPLE_M = 0.02  # cable axis resampled this finely to find the cells near 
 
 
 @dataclass(frozen=True)
+class FineCells:
+    """Fine vertex data of some refined cells, in the order asked for."""
+
+    z_m: np.ndarray  # (C, k+1, k+1) fine vertex heights, ENU z
+    pit_m: np.ndarray  # (C, k+1, k+1) scour depth below the coarse bed at each fine vertex (>= 0)
+    normals_enu: np.ndarray  # (C, k+1, k+1, 3) unit vertex normals
+
+
+class _CellCache:
+    """Fine cells computed on first use and kept, least recently used first out beyond `cap_cells`.
+
+    Safe to cache and to evict: a cell's floats are a pure function of the terrain, the route and the
+    config (no random draw, no state), the same whichever batch computes it, so a recomputed cell equals
+    the evicted one bit for bit.
+    """
+
+    def __init__(self, compute, cap_cells: int) -> None:
+        self._compute = compute  # (rows) -> FineCells
+        self._cap = max(1, int(cap_cells))
+        self._cells: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self.computed = 0  # cells computed so far (recomputations after eviction included)
+
+    def __len__(self) -> int:
+        return len(self._cells)
+
+    def z(self, row: int) -> np.ndarray:
+        hit = self._cells.get(row)
+        if hit is None:
+            return self.get(np.array([row]))[0][0]
+        self._cells.move_to_end(row)
+        return hit[0]
+
+    def get(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        rows = np.asarray(rows, np.int64).reshape(-1)
+        missing = np.unique(rows[[r not in self._cells for r in rows.tolist()]]) if len(rows) else rows
+        fresh = {}
+        if len(missing):
+            f = self._compute(missing)
+            self.computed += len(missing)
+            fresh = {int(r): (f.z_m[i], f.pit_m[i], f.normals_enu[i]) for i, r in enumerate(missing.tolist())}
+        got = [fresh.get(r) or self._cells[r] for r in rows.tolist()]
+        for r in rows.tolist():
+            if r in fresh:
+                self._cells[r] = fresh[r]
+            self._cells.move_to_end(r)
+        while len(self._cells) > self._cap:
+            self._cells.popitem(last=False)
+        return tuple(np.stack([g[m] for g in got]) for m in range(3))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
 class Relief:
     """Refined cells of a `TerrainGrid`: each listed coarse cell is split into k x k fine cells.
 
@@ -23,18 +75,34 @@ class Relief:
     and fine cells are split like the coarse ones, (00, 10, 11) and (00, 11, 01). Because both directions
     are divided by the same k, fine diagonals lie on the coarse diagonal: without ripples or pits the fine
     surface is the coarse one exactly, and cell borders shared with unrefined cells carry no relief.
+
+    Only which cells are refined is decided up front (cheap: one query per coarse cell); a cell's fine
+    heights, pit depths and normals are computed on first use (`fine`, `fine_z`) and cached, so a long
+    route costs memory only where something looked.
     """
 
     k: int
-    cell_index: np.ndarray  # (na-1, nn-1) int32: row of each refined coarse cell in z_m, -1 where coarse
+    cell_index: np.ndarray  # (na-1, nn-1) int32: row of each refined coarse cell, -1 where coarse
     cells_ij: np.ndarray  # (C, 2) coarse cell (i, j) of each refined cell
-    z_m: np.ndarray  # (C, k+1, k+1) fine vertex heights, ENU z
-    pit_m: np.ndarray  # (C, k+1, k+1) scour depth below the coarse bed at each fine vertex (>= 0)
-    normals_enu: np.ndarray  # (C, k+1, k+1, 3) unit vertex normals
+    cache: _CellCache = field(repr=False, compare=False)
 
     @property
     def triangles(self) -> int:
+        """Fine triangles of every refined cell along the whole route (a render model holds a share)."""
         return 2 * len(self.cells_ij) * self.k**2
+
+    @property
+    def cached_cells(self) -> int:
+        return len(self.cache)
+
+    def fine(self, rows: np.ndarray) -> FineCells:
+        """Fine vertex data of refined cells `rows` (rows of `cells_ij`), computed now if not cached."""
+        z, pit, nrm = self.cache.get(rows)
+        return FineCells(z, pit, nrm)
+
+    def fine_z(self, row: int) -> np.ndarray:
+        """(k+1, k+1) fine heights of one refined cell (the per-frame height query's fast path)."""
+        return self.cache.z(row)
 
 
 def _smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,19 +198,44 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
         pit_tree = cKDTree(axis_xy[along_share > 0])
         mark |= pit_tree.query(centres, distance_upper_bound=reach)[0] < half_w + half_diag
     cells = np.column_stack([ii.ravel()[mark], jj.ravel()[mark]]).astype(np.int32)
-    tris = 2 * len(cells) * k * k
-    if tris > sc.relief_max_triangles:
-        raise ConfigError(
-            f"scene.relief_max_triangles = {sc.relief_max_triangles}: the relief needs {tris} triangles "
-            f"(relief_spacing_m = {sc.relief_spacing_m}, relief_halfwidth_m = {sc.relief_halfwidth_m}); "
-            "raise the budget, coarsen the spacing or narrow the band"
-        )
     index = np.full((na - 1, nn - 1), -1, np.int32)
     index[cells[:, 0], cells[:, 1]] = np.arange(len(cells), dtype=np.int32)
-    if not len(cells):
-        empty = np.zeros((0, k + 1, k + 1))
-        return Relief(k, index, cells, empty, empty, np.zeros((0, k + 1, k + 1, 3)))
+    inputs = _CellInputs(
+        terrain, route, sc, k, tree, route_xy, route_arc, reach, ripples, pits, half_w, terrain.normals_enu()
+    )
+    # Two render models' worth of fine cells at the full triangle budget: a tile's build never evicts its own.
+    cap = 2 * max(1, sc.relief_max_triangles // (2 * k * k))
+    return Relief(k, index, cells, _CellCache(lambda rows: _fine_cells(inputs, cells[rows]), cap))
 
+
+@dataclass(frozen=True)
+class _CellInputs:
+    """What `_fine_cells` needs besides the cells: fixed at build time."""
+
+    terrain: object  # TerrainGrid without its relief
+    route: Route
+    sc: SceneConfig
+    k: int
+    tree: cKDTree
+    route_xy: np.ndarray
+    route_arc: np.ndarray
+    reach_m: float
+    ripples: bool
+    pits: bool
+    half_w: float
+    normals_coarse: np.ndarray  # (na * nn, 3) the coarse terrain's vertex normals
+
+
+def _fine_cells(inp: _CellInputs, cells: np.ndarray) -> FineCells:
+    """Fine heights, pit depths and normals of coarse cells `cells` ((C, 2) i, j).
+
+    Every operation is elementwise over the fine vertices (or per point, for the nearest-axis query), so a
+    cell's floats do not depend on which other cells share the batch.
+    """
+    terrain, route, sc, k = inp.terrain, inp.route, inp.sc, inp.k
+    na, nn = terrain.shape
+    da, dn = terrain.da_m, terrain.dn_m
+    half_w = inp.half_w
     # Fine lattice of every refined cell, heights of the coarse triangles in local cell coordinates.
     t = np.arange(k + 1) / k
     uu, vv = np.meshgrid(t, t, indexing="ij")  # (k+1, k+1)
@@ -153,11 +246,11 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     a = terrain.a0_m + (ci + uu) * da
     n = terrain.n0_m + (cj + vv) * dn
     xy = terrain.frame.to_world(np.stack([a, n], axis=-1).reshape(-1, 2))
-    d, arc, foot = nearest_on_axis(tree, route_xy, route_arc, xy, reach)
+    d, arc, foot = nearest_on_axis(inp.tree, inp.route_xy, inp.route_arc, xy, inp.reach_m)
     away = np.where(np.isfinite(d)[:, None], (xy - foot) / np.maximum(d, 1e-9)[:, None], 0.0)  # grad of d
     relief = np.zeros(len(xy))
     grad = np.zeros((len(xy), 2))
-    if ripples:
+    if inp.ripples:
         sb = route.seabed
         lam = float(sb.ripple_wavelength_m)
         fine_diag = float(np.hypot(da, dn)) / k
@@ -177,7 +270,7 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
         relief += env * rip
         grad += env[:, None] * grip + (rip * denv)[:, None] * away
     pit = np.zeros(len(xy))
-    if pits and half_w > 0:
+    if inp.pits and half_w > 0:
         share = scour_along(burial_distance_m(route, arc), sc.transition_length_m, sc.scour_length_m)
         depth = sc.scour_depth_diameters * sc.cable_diameter_m * share
         x = np.clip(d / half_w, 0.0, 1.0)
@@ -189,7 +282,7 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
 
     # Normals: the coarse terrain's smooth vertex normals, interpolated (so they meet the coarse mesh without a
     # shading seam at the band's edge), tilted by the relief's own gradient.
-    nrm_c = terrain.normals_enu().reshape(na, nn, 3)
+    nrm_c = inp.normals_coarse.reshape(na, nn, 3)
     w00, w10 = (1 - uu) * (1 - vv), uu * (1 - vv)
     w01, w11 = (1 - uu) * vv, uu * vv
     nb = (
@@ -201,7 +294,22 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     g = -nb[:, :2] / nb[:, 2:3] + grad
     nf = np.column_stack([-g, np.ones(len(g))])
     nf /= np.linalg.norm(nf, axis=1, keepdims=True)
-    return Relief(k, index, cells, z_fine, pit.reshape(shape), nf.reshape(*shape, 3))
+    return FineCells(z_fine, pit.reshape(shape), nf.reshape(*shape, 3))
+
+
+def eager_fine_cells(relief: Relief) -> FineCells:
+    """Every refined cell's fine data in one batch, bypassing the cache (the reference the lazy path must equal)."""
+    return relief.cache._compute(np.arange(len(relief.cells_ij)))
+
+
+def check_relief_budget(triangles: int, sc: SceneConfig, where: str) -> None:
+    """One-line ConfigError when one render model's relief exceeds `scene.relief_max_triangles`."""
+    if triangles > sc.relief_max_triangles:
+        raise ConfigError(
+            f"scene.relief_max_triangles = {sc.relief_max_triangles}: the relief needs {triangles} triangles "
+            f"{where} (relief_spacing_m = {sc.relief_spacing_m}, relief_halfwidth_m = {sc.relief_halfwidth_m}); "
+            "raise the budget, coarsen the spacing, narrow the band or shorten scene.tile_length_m"
+        )
 
 
 @dataclass(frozen=True)
@@ -217,8 +325,16 @@ class ReliefTile:
     radius_m: float
 
 
-def relief_tiles(terrain, tile_m: float) -> list[ReliefTile]:
-    """Group the refined cells into square blocks of about `tile_m` (culled one by one) and mesh each."""
+def relief_tiles(
+    terrain, tile_m: float, along_range_m: tuple[float, float] | None = None, sc: SceneConfig | None = None
+) -> list[ReliefTile]:
+    """Group the refined cells into square blocks of about `tile_m` (culled one by one) and mesh each.
+
+    `along_range_m` (lo, hi) in the truth cable frame: only the blocks that reach into it (a render tile's
+    reach; None: all of them). Blocks are the same whatever the range, so a block meshes to the same
+    vertices in every render model that holds it. With `sc`, the selected blocks' triangles must fit
+    `sc.relief_max_triangles` (one render model's budget).
+    """
     rel = terrain.relief
     if rel is None or not len(rel.cells_ij):
         return []
@@ -226,29 +342,43 @@ def relief_tiles(terrain, tile_m: float) -> list[ReliefTile]:
     na, nn = terrain.shape
     b = max(1, int(round(tile_m / max(terrain.da_m, terrain.dn_m))))
     keys = (rel.cells_ij[:, 0] // b) * (nn // b + 1) + rel.cells_ij[:, 1] // b
+    blocks, inverse = np.unique(keys, return_inverse=True)
+    if along_range_m is not None:
+        lo, hi = along_range_m
+        i_lo = np.full(len(blocks), np.iinfo(np.int64).max)
+        i_hi = np.full(len(blocks), -1)
+        np.minimum.at(i_lo, inverse, rel.cells_ij[:, 0])
+        np.maximum.at(i_hi, inverse, rel.cells_ij[:, 0])
+        near = (terrain.a0_m + (i_hi + 1) * terrain.da_m >= lo) & (terrain.a0_m + i_lo * terrain.da_m <= hi)
+        blocks = blocks[near]
+    if sc is not None:
+        n_cells = int(np.isin(keys, blocks).sum())
+        where = "in the whole scene" if along_range_m is None else "within one render tile's reach"
+        check_relief_budget(2 * n_cells * k * k, sc, where)
     p, q = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
     l00 = (p * (k + 1) + q).ravel()  # local vertex ids of fine cell corners
     l10, l11, l01 = l00 + (k + 1), l00 + (k + 1) + 1, l00 + 1
     n_cells_coarse = (na - 1) * (nn - 1)
     out = []
-    for key in np.unique(keys):
+    for key in blocks:
         sel = np.flatnonzero(keys == key)
         ij = rel.cells_ij[sel]
+        fine = rel.fine(sel)
         # Global fine vertex index: shared borders of neighbouring cells are one vertex.
         gi = ij[:, 0, None, None] * k + np.arange(k + 1)[None, :, None]
         gj = ij[:, 1, None, None] * k + np.arange(k + 1)[None, None, :]
         gkey = (gi * (nn * k + 1) + gj).ravel()
         _, first, inv = np.unique(gkey, return_index=True, return_inverse=True)
         inv = inv.reshape(len(sel), -1)
-        t = np.arange(k + 1) / k  # the same expressions as build_relief: the same floats
+        t = np.arange(k + 1) / k  # the same expressions as _fine_cells: the same floats
         a = terrain.a0_m + (ij[:, 0, None, None] + t[None, :, None]) * terrain.da_m
         n = terrain.n0_m + (ij[:, 1, None, None] + t[None, None, :]) * terrain.dn_m
         a_all = np.broadcast_to(a, (len(sel), k + 1, k + 1)).reshape(-1)
         n_all = np.broadcast_to(n, (len(sel), k + 1, k + 1)).reshape(-1)
         xy = terrain.frame.to_world(np.column_stack([a_all[first], n_all[first]]))
-        v = np.column_stack([xy, rel.z_m[sel].reshape(-1)[first]])
-        nrm = rel.normals_enu[sel].reshape(-1, 3)[first]
-        pit = rel.pit_m[sel].reshape(-1)[first]
+        v = np.column_stack([xy, fine.z_m.reshape(-1)[first]])
+        nrm = fine.normals_enu.reshape(-1, 3)[first]
+        pit = fine.pit_m.reshape(-1)[first]
         f = np.concatenate(
             [
                 np.stack([inv[:, l00], inv[:, l10], inv[:, l11]], -1).reshape(-1, 3),

@@ -88,7 +88,7 @@ class TerrainGrid:
             fu, fv = u * k, v * k
             p, q = min(int(fu), k - 1), min(int(fv), k - 1)
             u, v = fu - p, fv - q
-            z = rel.z_m[rel.cell_index[i, j]]
+            z = rel.fine_z(int(rel.cell_index[i, j]))
             i, j = p, q
         z00, z11 = float(z[i, j]), float(z[i + 1, j + 1])
         if u >= v:
@@ -124,7 +124,8 @@ class TerrainGrid:
                 p, q = np.minimum(fu.astype(int), k - 1), np.minimum(fv.astype(int), k - 1)
                 u, v = u.copy(), v.copy()
                 u[m], v[m] = fu - p, fv - q
-                zc, cm = rel.z_m, c[m]
+                rows, cm = np.unique(c[m], return_inverse=True)
+                zc = rel.fine(rows).z_m  # computes the touched cells not yet cached
                 for arr, dp, dq in ((z00, 0, 0), (z10, 1, 0), (z11, 1, 1), (z01, 0, 1)):
                     arr[m] = zc[cm, p + dp, q + dq]
         lower = u >= v  # triangle (00, 10, 11) below the cell diagonal

@@ -86,10 +86,11 @@ class TiledScene:
     Truth (terrain grid, cable profile, clutter, the vehicle-only physics model) is built once and kept
     whole: compact arrays, O(route length) with a small constant. No cable mesh and no render model exist
     until something renders or reads `model` / `data`: an oracle mission never builds one. The render model
-    of tile k holds every cable chunk, mound and clutter geom that reaches within `reach_m`
-    (zfar + lamp reach + hysteresis) of the tile's core, and the whole terrain with its relief tiles
-    (the same meshes as the whole scene's, so MuJoCo gives them the same frame and float32 vertices) [a_k, a_k + tile_length_m) along the truth cable
-    frame. Distance along that axis never exceeds the distance in space, and the far clip plane hides
+    of tile k holds every cable chunk, mound, clutter geom and relief tile (ripples, scour pits) that reaches
+    within `reach_m` (zfar + lamp reach + hysteresis) of the tile's core [a_k, a_k + tile_length_m) along the
+    truth cable frame, and the whole coarse terrain (bounded by its triangle budget); each piece is the same
+    mesh as the whole scene's, so MuJoCo gives it the same frame and float32 vertices. The relief's fine
+    cells are computed when a tile first meshes them, and `scene.relief_max_triangles` bounds one tile's. Distance along that axis never exceeds the distance in space, and the far clip plane hides
     everything beyond zfar, so while the camera is in the core (+- the hysteresis) a frame draws exactly
     what the whole scene draws; the model is rebuilt when the camera leaves it (`rebuilds`, `rebuild_s`).
     """
@@ -206,6 +207,7 @@ class TiledScene:
             mounds,
             clutter_geoms=clutter_geoms,
             texture_rgb=self._texture,
+            relief_along_m=None if self.tile_length_m <= 0 else (lo, hi),
         )
         self._tile_index = k
         self.rebuilds += 1
