@@ -299,3 +299,65 @@ def test_scour_faces_are_exactly_the_pit_and_the_budget_counts_every_triangle():
     with pytest.raises(ConfigError, match=f"needs {n_faces} triangles"):
         over = _cfg("scene.relief_halfwidth_m=0", f"scene.relief_max_triangles={n_faces - 1}").scene
         relief_tiles(t, sc.relief_tile_m, sc=over)
+
+
+def test_lazy_cells_equal_the_eager_batch_bit_for_bit():
+    from auvsim.scene.relief import eager_fine_cells
+
+    route = _route()
+    t = build_terrain(route, _cfg().scene)
+    rel = t.relief
+    assert rel.cached_cells == 0  # nothing computed until something looks
+    x, y = _along_cable(route, 4.0, 1.0)[0]
+    t.height_m(x, y)
+    assert rel.cached_cells == 1
+    rng = np.random.default_rng(5)
+    xy = route.points_enu_m[0, :2] + rng.uniform(-3, 20, (300, 2))
+    lazy_h = t.height_m(xy[:, 0], xy[:, 1])
+    scalar_h = np.array([float(t.height_m(a, b)) for a, b in xy[:40]])
+    # Then every cell one at a time, in reverse order, against one batch of them all through the same function.
+    rows = np.arange(len(rel.cells_ij))
+    lazy = [rel.fine(np.array([r])) for r in rows[::-1]][::-1]
+    eager = eager_fine_cells(rel)
+    for name in ("z_m", "pit_m", "normals_enu"):
+        assert np.array_equal(np.concatenate([getattr(f, name) for f in lazy]), getattr(eager, name))
+    # The heights interpolate those cells: a fresh terrain whose cache was filled in another order answers the same.
+    t2 = build_terrain(route, _cfg().scene)
+    t2.relief.fine(rows[::-1])
+    assert np.array_equal(t2.height_m(xy[:, 0], xy[:, 1]), lazy_h)
+    assert np.array_equal(scalar_h, lazy_h[:40])
+
+
+def test_ten_km_route_builds_and_answers_heights_with_few_cells_computed():
+    # Eager, this route's relief needed tens of millions of fine triangles and failed the default budget.
+    s = np.linspace(0.0, 10_000.0, 201)
+    pts = resample_polyline(np.column_stack([s, 30.0 * np.sin(s / 800.0), np.zeros_like(s)]), 0.1)
+    route = Route("meander_10km", pts, np.array([[2000.0, 2600.0], [7000.0, 7100.0]]), 775.0, 3.0, seabed=Seabed(1))
+    sc = load_config().scene
+    t = build_terrain(route, sc)
+    rel = t.relief
+    assert rel is not None and rel.triangles > sc.relief_max_triangles
+    assert rel.cached_cells == 0
+    for arc in (100.0, 1990.0, 5000.0, 9900.0):  # one before a scour pit
+        i = int(np.searchsorted(route.arc_m, arc))
+        x, y = route.points_enu_m[i, :2]
+        z = float(t.height_m(x, y + 1.0))
+        zz = t.height_m(np.array([x, x + 0.5]), np.array([y + 1.0, y - 1.0]))
+        assert np.isfinite(z) and np.all(np.isfinite(zz))
+        assert z == zz[0]
+        assert abs(z - float(t.base_height_m(x, y + 1.0))) < 0.2  # centimetre ripples / decimetre pits on the bed
+    assert 0 < rel.cached_cells <= 8  # a handful of coarse cells, not the route's thousands
+    assert len(rel.cells_ij) > 1000
+
+
+def test_cell_cache_is_bounded_and_an_evicted_cell_comes_back_the_same():
+    # Budget 0: the cache keeps two cells (two render models' worth at the budget, at least one cell each).
+    t = build_terrain(_route(), _cfg("scene.relief_max_triangles=0").scene)
+    rel = t.relief
+    rows = np.arange(len(rel.cells_ij))
+    assert len(rows) > 4
+    first = rel.fine(rows[:1]).z_m.copy()
+    everything = rel.fine(rows)  # a batch larger than the cache is still answered whole
+    assert rel.cached_cells == 2 and len(everything.z_m) == len(rows)
+    assert np.array_equal(rel.fine(rows[:1]).z_m, first)  # evicted, recomputed: the same floats
+    assert rel.cache.computed == len(rows) + 1

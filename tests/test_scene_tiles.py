@@ -179,3 +179,55 @@ def test_bad_tile_length_is_a_one_line_error():
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "scene.tile_length_m" in lines[0]
+
+
+def test_tile_meshes_only_the_relief_blocks_within_its_reach(tiled_cfg):
+    from auvsim.scene.relief import relief_tiles
+
+    route = route_from_config(tiled_cfg.route)
+    ts = TiledScene(route, tiled_cfg, clutter=False)
+    rel = ts.terrain.relief
+    assert rel is not None
+    k = ts.tile_index(route.points_enu_m[len(route.arc_m) // 2, :2])
+    tile = ts.build_tile(k)
+    lo, hi = ts.tile_range_m(k)
+    frame = ts.terrain.frame
+    whole = relief_tiles(ts.terrain, tiled_cfg.scene.relief_tile_m)
+    along = [frame.to_cable(t.vertices[:, :2])[:, 0] for t in whole]
+    want = [t for t, a in zip(whole, along, strict=True) if a.max() >= lo - 1e-9 and a.min() <= hi + 1e-9]
+    assert 0 < len(want) < len(whole)
+    got = sorted(map(tuple, np.round(tile.relief.centre_xy, 9)))
+    assert got == sorted(tuple(np.round(t.centre_xy, 9)) for t in want)
+    # Each held block is the whole scene's mesh: the same vertex count in the compiled model.
+    for t in want:
+        name = next(
+            tile.model.geom(int(g)).name
+            for g, ti in zip(tile.relief.fine_ids, tile.relief.fine_tile, strict=True)
+            if np.allclose(tile.relief.centre_xy[ti], t.centre_xy)
+        )
+        mesh = tile.model.mesh(int(tile.model.geom(name).dataid[0]))
+        assert int(mesh.vertnum[0]) == len(t.vertices)
+    # Only the cells something looked at were computed: far fewer than the route's.
+    ts2 = TiledScene(route, tiled_cfg, clutter=False)
+    ts2.build_tile(k)
+    assert 0 < ts2.terrain.relief.cached_cells < len(rel.cells_ij)
+
+
+def test_relief_budget_applies_to_one_tile_not_the_route(tiled_cfg, short_route_sets):
+    from auvsim.errors import ConfigError
+
+    route = route_from_config(tiled_cfg.route)
+    ts = TiledScene(route, tiled_cfg, clutter=False)
+    k = ts.tile_index(route.points_enu_m[len(route.arc_m) // 2, :2])
+    ts.build_tile(k)
+    rel = ts.terrain.relief
+    assert 0 < rel.cached_cells < len(rel.cells_ij)  # the tile meshed (and computed) a share of the route's cells
+    cfg = load_config(
+        None,
+        [*short_route_sets, *TILE_SETS, "scene.chunk_length_m=2", f"scene.relief_max_triangles={rel.triangles - 1}"],
+    )
+    TiledScene(route, cfg, clutter=False).build_tile(k)  # the route's relief is over budget, one tile's is not
+    with pytest.raises(ConfigError, match=r"relief_max_triangles = 1000: .* within one render tile's reach") as err:
+        small = load_config(None, [*short_route_sets, *TILE_SETS, "scene.relief_max_triangles=1000"])
+        TiledScene(route, small, clutter=False).build_tile(k)
+    assert len(str(err.value).splitlines()) == 1
