@@ -314,6 +314,7 @@ def test_lazy_cells_equal_the_eager_batch_bit_for_bit():
     rng = np.random.default_rng(5)
     xy = route.points_enu_m[0, :2] + rng.uniform(-3, 20, (300, 2))
     lazy_h = t.height_m(xy[:, 0], xy[:, 1])
+    assert rel.cached_cells == 1  # a bulk query over many cells computes its vertices only, caching nothing
     scalar_h = np.array([float(t.height_m(a, b)) for a, b in xy[:40]])
     # Then every cell one at a time, in reverse order, against one batch of them all through the same function.
     rows = np.arange(len(rel.cells_ij))

@@ -14,6 +14,10 @@ from auvsim.routes import Route
 from auvsim.scene.burial import burial_distance_m
 
 AXIS_SAMPLE_M = 0.02  # cable axis resampled this finely to find the cells near a scour pit
+CELLS_PER_BATCH = 32  # refined cells computed together (a 170 x 170 cell is ~1 MB of results, ~10x in temporaries)
+# A height query touching more uncached cells than this (clutter or mounds draped along the route) computes the
+# fine vertices it needs, uncached, instead of whole cells: the per-frame queries touch one or two.
+CELLS_PER_QUERY = 8
 
 
 @dataclass(frozen=True)
@@ -33,14 +37,18 @@ class _CellCache:
     the evicted one bit for bit.
     """
 
-    def __init__(self, compute, cap_cells: int) -> None:
+    def __init__(self, compute, compute_vertices, cap_cells: int) -> None:
         self._compute = compute  # (rows) -> FineCells
+        self.vertices = compute_vertices  # (cells (M, 2), p, q) -> (M,) fine heights, uncached
         self._cap = max(1, int(cap_cells))
         self._cells: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self.computed = 0  # cells computed so far (recomputations after eviction included)
 
     def __len__(self) -> int:
         return len(self._cells)
+
+    def __contains__(self, row: int) -> bool:
+        return row in self._cells
 
     def z(self, row: int) -> np.ndarray:
         hit = self._cells.get(row)
@@ -53,10 +61,11 @@ class _CellCache:
         rows = np.asarray(rows, np.int64).reshape(-1)
         missing = np.unique(rows[[r not in self._cells for r in rows.tolist()]]) if len(rows) else rows
         fresh = {}
-        if len(missing):
-            f = self._compute(missing)
-            self.computed += len(missing)
-            fresh = {int(r): (f.z_m[i], f.pit_m[i], f.normals_enu[i]) for i, r in enumerate(missing.tolist())}
+        for lo in range(0, len(missing), CELLS_PER_BATCH):  # batches bound the temporaries' memory
+            part = missing[lo : lo + CELLS_PER_BATCH]
+            f = self._compute(part)
+            self.computed += len(part)
+            fresh.update({int(r): (f.z_m[i], f.pit_m[i], f.normals_enu[i]) for i, r in enumerate(part.tolist())})
         got = [fresh.get(r) or self._cells[r] for r in rows.tolist()]
         for r in rows.tolist():
             if r in fresh:
@@ -103,6 +112,27 @@ class Relief:
     def fine_z(self, row: int) -> np.ndarray:
         """(k+1, k+1) fine heights of one refined cell (the per-frame height query's fast path)."""
         return self.cache.z(row)
+
+    def fine_z_at(self, rows: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Heights of fine vertices (p, q) of refined cells `rows`, the same floats as `fine(rows).z_m[:, p, q]`.
+
+        Few uncached cells: they are computed whole and cached. Many (a bulk query along the route): only the
+        asked vertices are computed, and nothing is cached, so time and memory follow the query, not the route.
+        """
+        rows, p, q = (np.asarray(x, np.int64).reshape(-1) for x in (rows, p, q))
+        uniq, inv = np.unique(rows, return_inverse=True)
+        cached = np.array([r in self.cache for r in uniq.tolist()], bool)
+        if (~cached).sum() <= CELLS_PER_QUERY:
+            return self.fine(uniq).z_m[inv, p, q]
+        out = np.empty(len(rows))
+        hit = cached[inv]
+        if hit.any():
+            h_uniq, h_inv = np.unique(rows[hit], return_inverse=True)
+            out[hit] = self.fine(h_uniq).z_m[h_inv, p[hit], q[hit]]
+        miss = ~hit
+        cells = self.cells_ij[rows[miss]]
+        out[miss] = self.cache.vertices(cells, p[miss], q[miss])
+        return out
 
 
 def _smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -205,7 +235,12 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     )
     # Two render models' worth of fine cells at the full triangle budget: a tile's build never evicts its own.
     cap = 2 * max(1, sc.relief_max_triangles // (2 * k * k))
-    return Relief(k, index, cells, _CellCache(lambda rows: _fine_cells(inputs, cells[rows]), cap))
+    t = np.arange(k + 1) / k  # u = t[p], as `_fine_cells` forms it: the same floats
+
+    def vertices(ij: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return _fine_vertices(inputs, ij[:, 0], ij[:, 1], t[p], t[q], normals=False)[0]
+
+    return Relief(k, index, cells, _CellCache(lambda rows: _fine_cells(inputs, cells[rows]), vertices, cap))
 
 
 @dataclass(frozen=True)
@@ -227,25 +262,33 @@ class _CellInputs:
 
 
 def _fine_cells(inp: _CellInputs, cells: np.ndarray) -> FineCells:
-    """Fine heights, pit depths and normals of coarse cells `cells` ((C, 2) i, j).
+    """Fine heights, pit depths and normals of coarse cells `cells` ((C, 2) i, j), every fine vertex."""
+    t = np.arange(inp.k + 1) / inp.k
+    uu, vv = np.meshgrid(t, t, indexing="ij")  # (k+1, k+1)
+    z, pit, nrm = _fine_vertices(inp, cells[:, 0, None, None], cells[:, 1, None, None], uu, vv)
+    return FineCells(z, pit, nrm)
 
-    Every operation is elementwise over the fine vertices (or per point, for the nearest-axis query), so a
-    cell's floats do not depend on which other cells share the batch.
+
+def _fine_vertices(
+    inp: _CellInputs, ci: np.ndarray, cj: np.ndarray, uu: np.ndarray, vv: np.ndarray, normals: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(z, pit, normals) of fine vertices at (u, v) = (p/k, q/k) in coarse cells (ci, cj), all broadcast together.
+
+    Every operation is elementwise over the vertices (or per point, for the nearest-axis query), so a
+    vertex's floats do not depend on which other vertices or cells share the batch: a whole cell and a
+    few of its vertices asked for alone give the same numbers.
     """
     terrain, route, sc, k = inp.terrain, inp.route, inp.sc, inp.k
     na, nn = terrain.shape
     da, dn = terrain.da_m, terrain.dn_m
     half_w = inp.half_w
-    # Fine lattice of every refined cell, heights of the coarse triangles in local cell coordinates.
-    t = np.arange(k + 1) / k
-    uu, vv = np.meshgrid(t, t, indexing="ij")  # (k+1, k+1)
-    ci, cj = cells[:, 0, None, None], cells[:, 1, None, None]
+    # Heights of the coarse triangles in local cell coordinates.
     z = terrain.z_m
     z00, z10, z11, z01 = z[ci, cj], z[ci + 1, cj], z[ci + 1, cj + 1], z[ci, cj + 1]
     base = np.where(uu >= vv, (1 - uu) * z00 + (uu - vv) * z10 + vv * z11, (1 - vv) * z00 + (vv - uu) * z01 + uu * z11)
     a = terrain.a0_m + (ci + uu) * da
     n = terrain.n0_m + (cj + vv) * dn
-    xy = terrain.frame.to_world(np.stack([a, n], axis=-1).reshape(-1, 2))
+    xy = terrain.frame.to_world(np.stack(np.broadcast_arrays(a, n), axis=-1).reshape(-1, 2))
     d, arc, foot = nearest_on_axis(inp.tree, inp.route_xy, inp.route_arc, xy, inp.reach_m)
     away = np.where(np.isfinite(d)[:, None], (xy - foot) / np.maximum(d, 1e-9)[:, None], 0.0)  # grad of d
     relief = np.zeros(len(xy))
@@ -279,6 +322,8 @@ def _fine_cells(inp: _CellInputs, cells: np.ndarray) -> FineCells:
         relief -= pit
     shape = base.shape
     z_fine = base + relief.reshape(shape)
+    if not normals:
+        return z_fine, pit.reshape(shape), None
 
     # Normals: the coarse terrain's smooth vertex normals, interpolated (so they meet the coarse mesh without a
     # shading seam at the band's edge), tilted by the relief's own gradient.
@@ -294,7 +339,7 @@ def _fine_cells(inp: _CellInputs, cells: np.ndarray) -> FineCells:
     g = -nb[:, :2] / nb[:, 2:3] + grad
     nf = np.column_stack([-g, np.ones(len(g))])
     nf /= np.linalg.norm(nf, axis=1, keepdims=True)
-    return FineCells(z_fine, pit.reshape(shape), nf.reshape(*shape, 3))
+    return z_fine, pit.reshape(shape), nf.reshape(*shape, 3)
 
 
 def eager_fine_cells(relief: Relief) -> FineCells:

@@ -124,10 +124,13 @@ class TerrainGrid:
                 p, q = np.minimum(fu.astype(int), k - 1), np.minimum(fv.astype(int), k - 1)
                 u, v = u.copy(), v.copy()
                 u[m], v[m] = fu - p, fv - q
-                rows, cm = np.unique(c[m], return_inverse=True)
-                zc = rel.fine(rows).z_m  # computes the touched cells not yet cached
-                for arr, dp, dq in ((z00, 0, 0), (z10, 1, 0), (z11, 1, 1), (z01, 0, 1)):
-                    arr[m] = zc[cm, p + dp, q + dq]
+                # The four corners of each point's fine cell at once (computes what is not cached yet).
+                cm = np.tile(c[m], 4)
+                pp = np.concatenate([p, p + 1, p + 1, p])
+                qq = np.concatenate([q, q, q + 1, q + 1])
+                zf = rel.fine_z_at(cm, pp, qq).reshape(4, -1)
+                for arr, zc in zip((z00, z10, z11, z01), zf, strict=True):
+                    arr[m] = zc
         lower = u >= v  # triangle (00, 10, 11) below the cell diagonal
         out = np.where(
             lower,
