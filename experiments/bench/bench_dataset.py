@@ -3,6 +3,8 @@
 Each measurement runs in a fresh process, because Mesa reads llvmpipe's thread count (LP_NUM_THREADS) once,
 when the process creates its first GL context. The bare render is measured both at Mesa's default thread
 count and single-threaded (LP_NUM_THREADS=0, what the dataset workers use); the faster is the baseline.
+Both sides draw the same scene: the route, the `--clutter` preset and a 0.025 m cable (the dataset's
+per-block clutter and diameter draws are pinned to those), 640x480, the same poses.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import tempfile
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+BARE_DIAMETER_M = 0.025  # cable diameter of every scene measured here (the dataset's is pinned to it)
 
 
 def _cfg_dict(clutter: str) -> dict:
@@ -36,7 +39,7 @@ def bare_render_fps(cfg_dict: dict, route: int, frames: int, seed: int) -> float
     from auvsim.dataset.trajectories import body_position_enu_m
     from auvsim.geometry.rotations import rpy_to_quat
 
-    ctx = build_context(cfg_dict, route, 0.025, seed)
+    ctx = build_context(cfg_dict, route, BARE_DIAMETER_M, seed)
     poses = route_poses(ctx.cfg, ctx.route, frames, seed)
     model, data = ctx.scene.model, ctx.scene.data
     adr = int(model.joint("auv/root").qposadr[0])
@@ -66,7 +69,7 @@ def steady_state(cfg_dict: dict, route: int, frames: int, seed: int) -> dict:
     from auvsim.dataset.generate import build_context, frame_randomization, render_frame, route_poses
     from auvsim.dataset.randomize import RandomizationRanges
 
-    ctx = build_context(cfg_dict, route, 0.025, seed)
+    ctx = build_context(cfg_dict, route, BARE_DIAMETER_M, seed)
     poses = route_poses(ctx.cfg, ctx.route, frames, seed)
     ranges = RandomizationRanges()
     model, data = ctx.scene.model, ctx.scene.data
@@ -89,10 +92,20 @@ def steady_state(cfg_dict: dict, route: int, frames: int, seed: int) -> dict:
         ctx.close()
 
 
-def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int) -> float:
-    """Labelled frames/s of `auvsim dataset` end to end (worker start-up, scene builds, PNGs, labels, COCO, card)."""
+def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int, clutter: str) -> float:
+    """Labelled frames/s of `auvsim dataset` end to end (worker start-up, scene builds, PNGs, labels, COCO, card).
+
+    The dataset draws a clutter preset and a cable diameter per block of frames; here both are pinned to the
+    bare render's (`clutter`, BARE_DIAMETER_M), so that both sides draw the same scene.
+    """
+    import dataclasses
+
+    from auvsim.dataset.randomize import RandomizationRanges
     from auvsim.dataset.shards import DatasetSettings, generate_dataset
 
+    ranges = dataclasses.replace(
+        RandomizationRanges(), clutter_presets=(clutter,), cable_diameters_m=(BARE_DIAMETER_M,)
+    )
     with tempfile.TemporaryDirectory() as tmp:
         s = DatasetSettings(
             out_dir=tmp,
@@ -102,6 +115,7 @@ def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int
             seed=seed,
             config=cfg_dict,
             shard_size=50,
+            ranges=ranges,
         )
         t0 = time.perf_counter()
         generate_dataset(s, workers=workers, progress=False)
@@ -122,7 +136,7 @@ def _child(args: argparse.Namespace) -> None:
     if args.child == "bare":
         fps = bare_render_fps(d, args.route, args.frames, args.seed)
     else:
-        fps = dataset_fps(d, args.route, args.frames, args.seed, args.workers)
+        fps = dataset_fps(d, args.route, args.frames, args.seed, args.workers, args.clutter)
     # CPU seconds per frame (all threads, worker processes included): what a machine shared with other
     # jobs cannot distort, unlike wall-clock fps. (The bare figure includes its scene build.)
     print(json.dumps({"fps": fps, "cpu_fps": args.frames / max(_cpu_s() - c0, 1e-9)}))
@@ -157,6 +171,9 @@ def main() -> None:
         print(f"(scene.clutter {args.clutter!r} not in this tree: {', '.join(clutter_presets())}; using none)")
         args.clutter = "none"
     print(f"cores: {os.cpu_count()}, frames: {args.frames}, route: {args.route}, 640x480, clutter: {args.clutter}")
+    # Untimed warm-up: the first process after a code change compiles the numba kernels into their disk
+    # cache (seconds) and may build the clutter mesh cache; whichever timed run came first would pay for it.
+    _run("dataset", argparse.Namespace(**{**vars(args), "frames": 4}), None, 1)
     bare_default = _run("bare", args, None)
     bare_single = _run("bare", args, "0")
     base = max(bare_default["fps"], bare_single["fps"])
