@@ -301,8 +301,11 @@ def test_scour_faces_are_exactly_the_pit_and_the_budget_counts_every_triangle():
         relief_tiles(t, sc.relief_tile_m, sc=over)
 
 
-def test_lazy_cells_equal_the_eager_batch_bit_for_bit():
+def test_lazy_cells_equal_the_eager_batch_bit_for_bit(monkeypatch):
+    import auvsim.scene.relief as relief_mod
     from auvsim.scene.relief import eager_fine_cells
+
+    monkeypatch.setattr(relief_mod, "CELLS_PER_QUERY", 8)  # so that the 300-point query below is a bulk query
 
     route = _route()
     t = build_terrain(route, _cfg().scene)

@@ -16,8 +16,10 @@ from auvsim.scene.burial import burial_distance_m
 AXIS_SAMPLE_M = 0.02  # cable axis resampled this finely to find the cells near a scour pit
 CELLS_PER_BATCH = 32  # refined cells computed together (a 170 x 170 cell is ~1 MB of results, ~10x in temporaries)
 # A height query touching more uncached cells than this (clutter or mounds draped along the route) computes the
-# fine vertices it needs, uncached, instead of whole cells: the per-frame queries touch one or two.
-CELLS_PER_QUERY = 8
+# fine vertices it needs, uncached, instead of whole cells. The per-frame queries touch one or two; the
+# navigation filter's 16 m terrain tiles touch tens, and caching theirs lets the per-frame queries reuse them
+# (8 here cost an oracle mission +50 % CPU in k-d queries; 64 brings it within ~5 % of the bed without relief).
+CELLS_PER_QUERY = 64
 
 
 @dataclass(frozen=True)
