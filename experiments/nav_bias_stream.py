@@ -36,7 +36,7 @@ from auvsim.testing.synthetic import tracking_stream
 from auvsim.vehicle import DriftModel, VehicleParams
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "bench"))
-from bench_scaling import meander_route_csv
+from bench_scaling import meander_sets
 
 MODES = ("off", "heading", "heading_dvl")
 REPO = Path(__file__).resolve().parents[1]
@@ -44,19 +44,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 def run_one(length_km: float, seed: int, mode: str) -> dict:
     with tempfile.TemporaryDirectory(prefix="nav_bias_") as tmp:
-        route_file = Path(tmp) / f"meander_{length_km:g}km.csv"
-        buried = meander_route_csv(route_file, 1000.0 * length_km)
         cfg = load_config(
-            None,
-            [
-                f"route.file={route_file}",
-                f"route.burial_intervals_m={json.dumps(buried)}",
-                "route.depth_m=775",
-                "route.initial_uncertainty_m=77.5",
-                "planner.kind=improved",
-                f"run.seed={seed}",
-                f"mapper.nav_bias_states={mode}",
-            ],
+            None, [*meander_sets(Path(tmp), length_km), f"run.seed={seed}", f"mapper.nav_bias_states={mode}"]
         )
         route = route_from_config(cfg.route)
     prior = make_prior(route, cfg.displacement, seed=seed)

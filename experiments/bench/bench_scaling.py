@@ -54,6 +54,19 @@ def meander_route_csv(path: Path, length_m: float, seed: int = 0) -> list[list[f
     return buried
 
 
+def meander_sets(workdir: Path, length_km: float) -> list[str]:
+    """`--set` lines of the deep meander route used at every size: the route file written into `workdir`."""
+    route_file = workdir / f"meander_{length_km:g}km.csv"
+    buried = meander_route_csv(route_file, 1000.0 * length_km)
+    return [
+        f"route.file={route_file}",
+        f"route.burial_intervals_m={json.dumps(buried)}",
+        "route.depth_m=775",
+        "route.initial_uncertainty_m=77.5",
+        "planner.kind=improved",
+    ]
+
+
 def child(
     length_km: float,
     sim_s: float,
@@ -65,14 +78,8 @@ def child(
     from auvsim.config import load_config
     from auvsim.mission import Mission
 
-    route_file = workdir / f"meander_{length_km:g}km.csv"
-    buried = meander_route_csv(route_file, 1000.0 * length_km)
     overrides = [
-        f"route.file={route_file}",
-        f"route.burial_intervals_m={json.dumps(buried)}",
-        "route.depth_m=775",
-        "route.initial_uncertainty_m=77.5",
-        "planner.kind=improved",
+        *meander_sets(workdir, length_km),
         # --render: the OpenCV detector on rendered frames (the tiled render model is built and rebuilt).
         f"detector.kind={'opencv' if render else 'oracle'}",
         f"run.time_limit_s={sim_s}",
@@ -148,18 +155,9 @@ def child_mapper(length_km: float, sim_s: float, workdir: Path, extra: list[str]
     from auvsim.routes import make_prior, route_from_config
     from auvsim.testing.synthetic import tracking_stream
 
-    route_file = workdir / f"meander_{length_km:g}km.csv"
-    buried = meander_route_csv(route_file, 1000.0 * length_km)
     cfg = load_config(
         None,
-        [
-            f"route.file={route_file}",
-            f"route.burial_intervals_m={json.dumps(buried)}",
-            "route.depth_m=775",
-            "route.initial_uncertainty_m=77.5",
-            "planner.kind=improved",
-            *extra,
-        ],
+        [*meander_sets(workdir, length_km), *extra],
     )
     c0, w0 = time.process_time(), time.perf_counter()
     route = route_from_config(cfg.route)
