@@ -171,8 +171,11 @@ def test_dataset_resume_repairs_a_damaged_file(dataset_ref, tmp_path, case):
 
 # --- run: results.json and the other run files, and the cable mesh cache ----------------------------------
 
+# A whole-scene build (scene.tile_length_m = 0) is the path that reads and writes the cable mesh cache: the
+# tiled default builds each tile's meshes in memory, and an oracle mission compiles no render model at all.
 RUN = [sys.executable, "-m", "auvsim", "run", "--no-progress", "--set", "run.time_limit_s=10", "--set",
-       "route.path=1", "--set", "camera.width_px=64", "--set", "camera.height_px=48"]  # fmt: skip
+       "route.path=1", "--set", "camera.width_px=64", "--set", "camera.height_px=48",
+       "--set", "scene.tile_length_m=0"]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
