@@ -191,3 +191,18 @@ def test_a_return_pass_efficiency_inside_its_range_is_a_valid_record():
     assert "return_pass_efficiency" in record_problem(
         {**rec, "results": {**rec["results"], "return_pass_efficiency": 1.5}}, "k"
     )
+
+
+def test_a_record_whose_stored_config_no_longer_hashes_to_its_key_is_bad():
+    """One changed byte inside a key of the stored config is still valid JSON: the hash in the key catches it."""
+    from auvsim.config import Config, config_hash
+    from auvsim.experiments.store import record_problem
+
+    cfg = Config().to_dict()
+    key = f"p1-high-t0-{config_hash(Config())}"
+    rec = {"key": key, "status": "failed", "results": None, "config": cfg}
+    assert record_problem(rec, key) is None
+    renamed = {**cfg, "run": {(".ime_limit_s" if k == "time_limit_s" else k): v for k, v in cfg["run"].items()}}
+    assert record_problem({**rec, "config": renamed}, key).startswith("config")
+    changed = {**cfg, "run": {**cfg["run"], "seed": cfg["run"]["seed"] + 1}}
+    assert "hashes to" in record_problem({**rec, "config": changed}, key)

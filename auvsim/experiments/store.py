@@ -78,6 +78,9 @@ def record_problem(rec: Any, key: str) -> str | None:
         isinstance(k, str) and isinstance(v, str) and len(v) == 64 for k, v in files.items()
     ):
         return "files: expected an object of relative path -> sha256"
+    cfg = rec.get("config")
+    if isinstance(cfg, dict) and (why := _config_problem(cfg, key)) is not None:
+        return why
     res = rec.get("results")
     if status == "failed":
         return None if res is None else "a failed record has results; expected null"
@@ -89,6 +92,17 @@ def record_problem(rec: Any, key: str) -> str | None:
         if name in res and (why := check(res[name])) is not None:
             return f"results.{name}: {why}"
     return None
+
+
+def _config_problem(cfg: dict, key: str) -> str | None:
+    """A record's stored config must still hash to its key (a changed byte inside a string stays valid JSON)."""
+    from auvsim.config import Config, apply_dict, config_hash, validate
+
+    try:
+        digest = config_hash(validate(apply_dict(Config(), cfg, source="record")))
+    except Exception as exc:  # any unreadable config makes the record bad, whatever raised
+        return f"config: {' '.join(str(exc).split())[:120]}"
+    return None if key.endswith(f"-{digest}") else f"config hashes to {digest}, not to the key {key!r}"
 
 
 def folder_digest(folder: Path) -> dict[str, str]:
