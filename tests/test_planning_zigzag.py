@@ -265,6 +265,8 @@ def test_improved_backtracks_after_refind_past_frontier():
         ("mapper.vehicle_relative_map=yes", "mapper.vehicle_relative_map = 'yes': expected true or false"),
         ("mapper.correlated_prior=1", "mapper.correlated_prior = 1: expected true or false"),
         ("planner.backtrack_to_start=maybe", "planner.backtrack_to_start = 'maybe': expected true or false"),
+        ("planner.tracker_fit_m=-1", "planner.tracker_fit_m = -1"),
+        ("planner.tracker_fit_m=60", "planner.tracker_fit_m = 60"),
     ],
 )
 def test_bad_switch_values_exit_2_with_one_line_naming_the_field(override, fragment):
@@ -410,3 +412,105 @@ def test_chord_bearing_is_the_mean_chord_ahead_or_behind():
     assert view.chord_bearing(0.0, 10.0) == pytest.approx(np.arctan(0.2 + 0.1))
     assert view.chord_bearing(0.0, -10.0) == pytest.approx(np.arctan(0.2 - 0.1))
     assert view.bearing(10.5) == pytest.approx(np.arctan(0.2 + 0.01 * 21.0))
+
+
+# --- tracking on the cable tracker (improved planner) ----------------------------------------------------------
+
+
+def _bend_cable(a):
+    """A buried cable in FRAME: straight along n = 0 to a = 0, then a 12 m radius bend to -40 deg, then straight."""
+    r, turn = 12.0, np.radians(40.0)
+    a = np.asarray(a, float)
+    a_end = r * np.sin(turn)
+    n_end = -r * (1.0 - np.cos(turn))
+    inside = np.clip(a, 0.0, a_end)
+    n_bend = -(r - np.sqrt(r**2 - inside**2))
+    return np.where(a <= a_end, n_bend, n_end - np.tan(turn) * (a - a_end))
+
+
+def _tracker_detection(point_an, t):
+    obs = CableObservation(
+        t, FRAME.to_world(np.asarray(point_an, float)[None]), np.eye(2)[None] * 1e-4, np.eye(2) * 1e-4, source="tracker"
+    )
+    return Detection(obs, None, 1.0, info={"source": "tracker"})
+
+
+def _fly_on_tracker(cfg, cable, start_an, heading_rad, frames, camera_frames=0, seed=0):
+    """A vehicle with ideal speed and a rate-limited heading (models/auv.json: LOS lookahead 4 m, 0.6 /s gain,
+    0.2 rad/s) flying the planner's lines at 0.25 m/s; each 1 s frame a tracker record of the nearest cable
+    point (1 cm noise), or a camera line for the first `camera_frames`. Returns the vehicle's along and its
+    distance from the cable per frame."""
+    rng = np.random.default_rng(seed)
+    planner = make_planner(cfg, _prior(u_m=3.0), -50.0, 50.0)
+    post = _posterior(bound=1.0)  # a straight map: its bearing is the wrong one through the bend
+    grid = np.arange(-60.0, 60.0, 0.01)
+    curve = np.column_stack([grid, cable(grid)])
+    p, psi = np.array(start_an, float), float(heading_rad)
+    cmd, along, dist = None, [], []
+    for k in range(frames):
+        i = int(np.argmin(np.linalg.norm(curve - p, axis=1)))
+        if k < camera_frames:
+            det = _detection(curve[i, 0], curve[i, 1], np.arctan2(*(curve[min(i + 1, len(grid) - 1)] - curve[i])[::-1]))
+        else:
+            det = _tracker_detection(curve[i] + [0.0, 0.01 * rng.standard_normal()], float(k))
+        cmd = planner.step(_nav(p[0], p[1], float(k)), post, det)
+        s, e = FRAME.to_cable(np.vstack([cmd.start_xy_enu_m, cmd.end_xy_enu_m]))
+        ang = np.arctan2(e[1] - s[1], e[0] - s[0])
+        for _ in range(10):  # 10 Hz guidance within the frame
+            cross = -np.sin(ang) * (p[0] - s[0]) + np.cos(ang) * (p[1] - s[1])
+            chi = ang - np.arctan(cross / 4.0)
+            err = np.arctan2(np.sin(chi - psi), np.cos(chi - psi))
+            psi += 0.1 * np.clip(0.6 * err, -0.2, 0.2)
+            p = p + 0.025 * np.array([np.cos(psi), np.sin(psi)])
+        i = int(np.argmin(np.linalg.norm(curve - p, axis=1)))
+        along.append(p[0])
+        dist.append(float(np.linalg.norm(curve[i] - p)))
+    return np.array(along), np.array(dist), planner
+
+
+def test_on_the_tracker_the_vehicle_stays_on_a_buried_bend_the_map_does_not_show():
+    # Camera tracking up to the burial, then only tracker records through a 40 deg bend the map lacks.
+    along, dist, planner = _fly_on_tracker(_improved(), _bend_cable, (-6.0, 0.0), 0.0, 120, camera_frames=8)
+    assert planner.mode == TRACK
+    through = (along > 0.0) & (along < 20.0)
+    assert through.sum() > 40
+    # Within half the camera's 1.7 m swath: where the cable emerges, the camera sees it again.
+    assert dist[through].max() < 0.35
+    # The map's bearing instead (tracker_fit_m = 0): lookahead x tan(bearing error) off the cable, out of view.
+    _, dist_map, _ = _fly_on_tracker(_improved(tracker_fit_m=0), _bend_cable, (-6.0, 0.0), 0.0, 120, camera_frames=8)
+    assert dist_map[through].max() > 1.0
+
+
+def test_on_first_tracker_contact_the_vehicle_converges_onto_the_cable():
+    # First contact 3 m to the side of a straight buried cable that runs 15 deg off the map's bearing.
+    def cable(a):
+        return np.tan(np.radians(15.0)) * np.asarray(a, float)
+
+    along, dist, _ = _fly_on_tracker(_improved(), cable, (-30.0, cable(-30.0) + 3.0), 0.0, 160)
+    assert dist[0] > 2.5
+    travelled = along - along[0]
+    # On the cable (within 0.2 m) once it has travelled 15 m along, and it stays there.
+    assert dist[travelled > 15.0].max() < 0.2
+    _, dist_map, _ = _fly_on_tracker(_improved(tracker_fit_m=0), cable, (-30.0, cable(-30.0) + 3.0), 0.0, 160)
+    assert dist_map[travelled > 15.0].max() > 0.5  # the map's bearing: 4 m x tan(15 deg) ~ 1 m off
+
+
+def test_camera_lines_are_followed_as_detected_whatever_the_memory_holds():
+    cfg = _improved()
+    planner = make_planner(cfg, _prior(), -50.0, 50.0)
+    post = _posterior()
+    for k in range(8):  # tracker records on a line at +20 deg
+        planner.step(_nav(k * 0.25, 0.0), post, _tracker_detection([k * 0.25, np.tan(np.radians(20)) * k * 0.25], k))
+    assert np.degrees(_heading_cable(planner.step(_nav(2.0, 0.7), post, _tracker_detection([2.0, 0.73], 8)))[0]) > 15
+    cmd = planner.step(_nav(2.2, 0.0), post, _detection(2.2, 0.0, np.radians(-5)))
+    assert np.degrees(_heading_cable(cmd)[0]) == pytest.approx(-5.0, abs=1e-6)
+
+
+def test_paper_planner_tracks_a_tracker_record_on_the_maps_bearing():
+    # The paper's planner has no tracker mode of its own: a record is a point on the map's bearing.
+    planner = make_planner(PlannerConfig(), _prior(), -50.0, 50.0)
+    post = _posterior(slope=0.1)
+    for k in range(8):
+        cmd = planner.step(_nav(k * 0.25, 0.0), post, _tracker_detection([k * 0.25, 0.5 * k * 0.25], k))
+    assert _heading_cable(cmd)[0] == pytest.approx(np.arctan(0.1), abs=1e-6)
+    assert not hasattr(planner, "cable_memory")

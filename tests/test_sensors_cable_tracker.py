@@ -12,7 +12,7 @@ import pytest
 from auvsim.config import Config, TrackerConfig, load_config
 from auvsim.mapping import CableMapper
 from auvsim.mission import run_mission
-from auvsim.routes import PriorMap
+from auvsim.routes import PriorMap, route_from_config
 from auvsim.sensors import BurialDepthMap, CableTracker, table_errors_m, tracker_detection
 from auvsim.sensors.cable_tracker import (
     LATERAL_ERROR_M,
@@ -262,6 +262,19 @@ def test_tracker_keeps_tracking_through_burial_and_maps_the_cover(tracked):
     assert np.median(err) < 0.2
 
 
+def test_in_tracker_mode_the_vehicle_stays_over_the_buried_cable(tracked, tracker_route):
+    res, out = tracked
+    rows = list(csv.DictReader((out / "trajectory.csv").open()))
+    xy = np.array([[float(r["true_x_m"]), float(r["true_y_m"])] for r in rows])
+    on_tracker = np.array([r["mode"] == "tracker" for r in rows])
+    cable_xy = route_from_config(_cfg(tracker_route).route).points_enu_m[:, :2]
+    off_m = np.min(np.linalg.norm(xy[on_tracker, None, :] - cable_xy[None], axis=2), axis=1)
+    # Within half the camera's swath (1.7 m footprint) the whole way: the camera sees the cable where it emerges.
+    assert on_tracker.sum() > 10 and off_m.max() < 0.5
+    # Eq. (3) starts at the first find by either sensor; the camera-start variant is reported beside it.
+    assert 0.0 < res["efficiency_from_camera_find"] <= 1.0
+
+
 def test_tracker_only_ignores_the_camera_but_still_scores_it(tracker_route):
     res = run_mission(_cfg(tracker_route, "tracker.use=tracker_only"))
     assert res["n_observations"] == 0  # no camera detection reached the autonomy
@@ -271,6 +284,7 @@ def test_tracker_only_ignores_the_camera_but_still_scores_it(tracker_route):
 def test_camera_only_has_no_tracker_metrics(tracker_route):
     res = run_mission(_cfg(tracker_route))
     assert "tracker_records" not in res and res["buried_within_0p5m_relative_frac"] is not None
+    assert res["efficiency_from_camera_find"] == res["observation_efficiency"]  # no tracker: the same start
 
 
 @pytest.mark.parametrize(

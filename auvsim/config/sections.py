@@ -206,7 +206,10 @@ class SceneConfig:
         4.0, lo=0.5, hi=100.0, doc="ripple / scour geometry is one geom per tile this wide, culled near the camera"
     )
     relief_max_triangles: int = knob(
-        4_000_000, lo=0, hi=50_000_000, doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)"
+        4_000_000,
+        lo=0,
+        hi=50_000_000,
+        doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)",
     )
     cable_fouling: float = knob(
         -1.0, lo=-1.0, hi=1.0, doc="share of the cable surface under biofouling (1 = fully fouled); -1 = preset"
@@ -595,6 +598,15 @@ class PlannerConfig:
     )
     bearing_chord_m: float = knob(
         15.0, lo=0.1, hi=500.0, doc="improved: shortest chord of the mean that sets a leg's bearing"
+    )
+    tracker_fit_m: float = knob(
+        3.0,
+        lo=0.0,
+        hi=50.0,
+        doc="improved, with a cable tracker: along window [m] of the latest cable points (tracker records and "
+        "camera lines, navigation frame) whose fitted curve gives the tracking line's point and bearing on a "
+        "tracker contact; 0 = off: the tracker's point with the map's bearing, which through a buried bend left "
+        "the vehicle lookahead x tan(bearing error) off the cable (1-2 m, outside the camera's swath)",
     )
     backtrack_to_start: bool = knob(
         True,

@@ -191,6 +191,7 @@ class MissionLog:
     detected_m: list[np.ndarray] = field(default_factory=list)  # truth arcs the detections lay on
     first_observation_m: float | None = None
     first_observation_t_s: float | None = None
+    first_camera_observation_m: float | None = None  # the camera's own first true detection (any tracker aside)
     first_posterior: Posterior | None = None
     n_detections: int = 0
     n_true_detections: int = 0

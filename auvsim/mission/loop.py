@@ -279,6 +279,13 @@ class Mission(MissionScoring):
         det: Detection | None = (
             None if cfg.tracker.use == "tracker_only" else self.detector.detect(cam_frame, est_pose, nav)
         )
+        if (
+            self.log.first_camera_observation_m is None
+            and len(seen)
+            and (det is not None or cfg.tracker.use == "tracker_only")
+        ):
+            # The camera's own first find: its first true detection (tracker_only: its first sight of exposed cable).
+            self.log.first_camera_observation_m = float(seen[:, 0].min())
         rig = self.tracker_rig
         if rig is not None and self.log.first_observation_m is None and rig.log.first_contact_arc_m is not None:
             # Eq. (3) counts from where the AUV first finds the cable, by whichever sensor finds it first.

@@ -35,6 +35,7 @@ import numpy as np
 
 from auvsim.cable_frame import CableFrame
 from auvsim.config import PlannerConfig
+from auvsim.planning.cable_fit import CablePointMemory
 from auvsim.routes import PriorMap
 from auvsim.types import Detection, NavEstimate, Posterior
 
@@ -178,8 +179,12 @@ class PaperPlanner:
         """Eq. (2): the bearing between the stations either side of the vehicle."""
         return view.bearing(a_v)
 
+    def _cable_line(self, det: Detection, fallback_bearing_rad: float) -> tuple[np.ndarray, float]:
+        """A point on the detected cable and its bearing (cable frame): the detection's own line."""
+        return detected_line_cable(det, self.frame, fallback_bearing_rad)
+
     def _track_target(self, det: Detection, view: PosteriorView, nav_an: np.ndarray, direction: float) -> PlanCommand:
-        point, bearing = detected_line_cable(det, self.frame, view.bearing(nav_an[0]))
+        point, bearing = self._cable_line(det, view.bearing(nav_an[0]))
         if direction < 0:
             bearing = float(np.arctan2(-np.sin(bearing), -np.cos(bearing)))
         u = np.array([np.cos(bearing), np.sin(bearing)])
@@ -333,7 +338,12 @@ class ImprovedPlanner(PaperPlanner):
       prior's) so that a cable that left the envelope is still found;
     - after the first detection (`backtrack_to_start`), back to the route start, tracking the cable
       where it is seen and zig-zagging within the posterior bound where it is not, then forward:
-      the cable before a late first find is part of the inspection too.
+      the cable before a late first find is part of the inspection too;
+    - on a cable-tracker record (one point, no line; mode `tracker`), the point and bearing of a curve
+      fitted through the latest `tracker_fit_m` of cable points from either sensor, not the map's
+      bearing: through a buried bend that bearing lags the cable, and tracking the record's point on it
+      left the vehicle lookahead x tan(error) = 1-2 m off the cable, outside the camera's swath, where
+      the cable emerged (path 1 High: 4.6-8.1 m of exposed cable missed per re-find).
     """
 
     def __init__(self, cfg: PlannerConfig, prior: PriorMap, along_start_m: float, along_end_m: float) -> None:
@@ -345,6 +355,17 @@ class ImprovedPlanner(PaperPlanner):
         self.widened = False
         self.footprint_half_width_m = 0.8
         self.to_start = False  # going back to the start after the first detection
+        # The latest cable points of either sensor: a tracker record is one point, so its line's bearing is
+        # fitted through them instead of taken from the map (whose bearing lags a buried bend).
+        self.cable_memory = CablePointMemory(cfg.tracker_fit_m) if cfg.tracker_fit_m > 0 else None
+
+    def _cable_line(self, det: Detection, fallback_bearing_rad: float) -> tuple[np.ndarray, float]:
+        """The camera's line as detected; a tracker record's point and bearing from the fitted recent cable."""
+        if det.observation.source == "tracker" and self.cable_memory is not None:
+            fitted = self.cable_memory.fit()
+            if fitted is not None:
+                return fitted
+        return detected_line_cable(det, self.frame, fallback_bearing_rad)
 
     def _centre_and_width(self, view: PosteriorView, nav_an: np.ndarray):
         if self.widened:
@@ -398,6 +419,8 @@ class ImprovedPlanner(PaperPlanner):
         return super()._search(view, nav_an)
 
     def step(self, nav: NavEstimate, posterior: Posterior, detection: Detection | None) -> PlanCommand:
+        if detection is not None and self.cable_memory is not None:
+            self.cable_memory.add(self.frame.to_cable(np.asarray(detection.observation.points_enu_m, float)))
         if self.cfg.backtrack_to_start and detection is not None and not self.ever_detected:
             point, _ = detected_line_cable(detection, self.frame, 0.0)
             if point[0] - self.along_start_m > self.cfg.backtrack_min_gap_m:
@@ -414,7 +437,7 @@ class ImprovedPlanner(PaperPlanner):
             return self._forward(view, nav_an, det)
         self.direction = -1.0
         if det is not None:
-            point, bearing = detected_line_cable(det, self.frame, view.bearing(nav_an[0]))
+            point, bearing = self._cable_line(det, view.bearing(nav_an[0]))
             if self.frontier_an is None or point[0] >= self.frontier_an[0]:
                 self.frontier_an, self.frontier_bearing = point, bearing
             self.mode, self.lost_frames, self.leg = BACKTRACK, 0, None
@@ -442,7 +465,7 @@ class ImprovedPlanner(PaperPlanner):
             self.track_line = (np.array([a, float(view.mean(a))]), end)
             return self._cmd(*self.track_line, TRACK, resumed=True)
         if det is not None:
-            point, bearing = detected_line_cable(det, self.frame, view.bearing(nav_an[0]))
+            point, bearing = self._cable_line(det, view.bearing(nav_an[0]))
             gap = None if self.frontier_an is None else point[0] - self.frontier_an[0]
             if self.mode != TRACK and gap is not None and gap > self.cfg.backtrack_min_gap_m:
                 # Re-found ahead of the frontier: the stretch since the cable emerged is unseen.
