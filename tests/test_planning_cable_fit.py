@@ -82,3 +82,31 @@ def test_noise_of_a_tracker_record_moves_the_bearing_by_about_a_degree():
 def test_window_must_be_positive():
     with pytest.raises(ValueError, match="window_m"):
         CablePointMemory(0.0)
+
+
+def test_a_short_window_is_fitted_by_a_line_so_the_scatter_stays_small():
+    # 1 m of records (below half the window): a quadratic through them would amplify the scatter ~4x.
+    rng = np.random.default_rng(4)
+    a = np.arange(0.0, 1.01, 1.0 / 6.0)
+    errs = []
+    for _ in range(200):
+        mem = CablePointMemory(3.0)
+        _feed(mem, a, 0.01 * rng.standard_normal(len(a)))
+        errs.append(np.degrees(mem.fit()[1]))
+    assert np.std(errs) < 1.2
+
+
+def test_six_points_over_half_the_window_are_enough_for_the_curvature():
+    r = 12.0
+    theta = np.linspace(0.3, 0.3 + 1.7 / r, 6)  # 6 points over 1.58 m (> half the window) of a 12 m bend
+    mem = CablePointMemory(3.0)
+    _feed(mem, r * np.sin(theta), r * (1.0 - np.cos(theta)))
+    assert np.degrees(mem.fit()[1]) == pytest.approx(np.degrees(theta[-1]), abs=0.3)
+
+
+def test_after_clear_the_memory_fills_and_fits_again():
+    mem = CablePointMemory(3.0)
+    _feed(mem, np.arange(0.0, 2.0, 0.25), np.zeros(8))
+    mem.clear()
+    _feed(mem, np.arange(5.0, 6.0, 0.25), 0.1 * np.arange(4) * 0.25)
+    assert np.tan(mem.fit()[1]) == pytest.approx(0.1, abs=1e-9)
