@@ -313,3 +313,15 @@ def test_an_oracle_mission_with_a_tracker_builds_the_clutter_it_can_feel(tracker
     assert not m.render and m.scene.clutter is not None
     metal = metal_points_xy(m.scene.clutter)
     assert (m.tracker_rig.tracker._metal_tree is not None) == (len(metal) > 0)
+
+
+@pytest.mark.slow
+def test_on_path_1_high_the_tracker_costs_the_improved_planner_no_eq3():
+    # Trial 4 is where tracking a record's point on the map's bearing lost 9.8 m of the re-emerging cable
+    # (eq. 3 82.6 % against 100 % camera only): the vehicle left a buried bend 1.9 m off the cable.
+    base = ["planner.kind=improved", "detector.kind=oracle", "scene.clutter=typical", "route.path=1"]
+    base += ["displacement.level=high", "displacement.trial=4"]
+    camera = run_mission(load_config(None, [*base, "tracker.use=off"]))
+    both = run_mission(load_config(None, [*base, "tracker.use=both"]))
+    assert both["observation_efficiency"] >= camera["observation_efficiency"] - 1e-9
+    assert both["observation_efficiency"] > 0.99
