@@ -514,3 +514,31 @@ def test_paper_planner_tracks_a_tracker_record_on_the_maps_bearing():
         cmd = planner.step(_nav(k * 0.25, 0.0), post, _tracker_detection([k * 0.25, 0.5 * k * 0.25], k))
     assert _heading_cable(cmd)[0] == pytest.approx(np.arctan(0.1), abs=1e-6)
     assert not hasattr(planner, "cable_memory")
+
+
+def test_after_a_tracker_contact_at_the_start_the_cameras_first_find_sends_the_vehicle_back():
+    # The tracker reaches 8 m to the side: at the start it finds the cable before the camera can see it.
+    post = _posterior(bound=3.0)
+    planner = make_planner(_improved(backtrack_to_start="true"), _prior(), -50.0, 50.0)
+    assert planner.step(_nav(-49.8, 1.3), post, _tracker_detection([-49.8, 0.0], 0.0)).mode == TRACK  # no trip
+    for k in range(3):
+        planner.step(_nav(-49.5 + 0.25 * k, 1.0), post, _tracker_detection([-49.5 + 0.25 * k, 0.0], 1.0 + k))
+    # The camera's first find, 1 m past the start (less than backtrack_min_gap_m): back to image what it missed.
+    cmd = planner.step(_nav(-49.0, 0.6), post, _detection(-49.0, 0.0))
+    assert planner.to_start and cmd.mode == BACKTRACK and np.cos(_heading_cable(cmd)[0]) < 0
+    # Camera only, the same first find is too near the start for a trip.
+    alone = make_planner(_improved(backtrack_to_start="true"), _prior(), -50.0, 50.0)
+    assert alone.step(_nav(-49.0, 0.6), post, _detection(-49.0, 0.0)).mode == TRACK and not alone.to_start
+
+
+def test_the_trip_back_to_the_start_happens_once():
+    post = _posterior(bound=3.0)
+    planner = make_planner(_improved(backtrack_to_start="true"), _prior(), -50.0, 50.0)
+    planner.step(_nav(10.0, 1.0), post, _tracker_detection([10.0, 0.0], 0.0))  # tracker contact far along: trip
+    assert planner.to_start
+    for a in np.arange(9.0, -53.0, -1.0):
+        planner.step(_nav(a, 0.0), post, None)
+    planner.step(_nav(-53.0, 0.0), post, None)
+    assert not planner.to_start and planner.direction == 1.0
+    assert planner.step(_nav(-20.0, 0.0), post, _detection(-20.0, 0.0)).mode == TRACK  # the camera's first: no trip
+    assert not planner.to_start

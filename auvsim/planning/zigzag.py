@@ -343,7 +343,10 @@ class ImprovedPlanner(PaperPlanner):
       fitted through the latest `tracker_fit_m` of cable points from either sensor, not the map's
       bearing: through a buried bend that bearing lags the cable, and tracking the record's point on it
       left the vehicle lookahead x tan(error) = 1-2 m off the cable, outside the camera's swath, where
-      the cable emerged (path 1 High: 4.6-8.1 m of exposed cable missed per re-find).
+      the cable emerged (path 1 High: 4.6-8.1 m of exposed cable missed per re-find);
+    - with a tracker, the trip back to the start is also triggered by the camera's first find when the
+      tracker's first contact came too near the start to trigger it: the vehicle was still converging
+      from the side there, and the camera had not seen the cable eq. 3 counts from that contact.
     """
 
     def __init__(self, cfg: PlannerConfig, prior: PriorMap, along_start_m: float, along_end_m: float) -> None:
@@ -355,6 +358,8 @@ class ImprovedPlanner(PaperPlanner):
         self.widened = False
         self.footprint_half_width_m = 0.8
         self.to_start = False  # going back to the start after the first detection
+        self.trip_started = False  # that trip back has begun (once a mission)
+        self.camera_found = False  # a camera (not tracker) detection has come
         # The latest cable points of either sensor: a tracker record is one point, so its line's bearing is
         # fitted through them instead of taken from the map (whose bearing lags a buried bend).
         self.cable_memory = CablePointMemory(cfg.tracker_fit_m) if cfg.tracker_fit_m > 0 else None
@@ -421,10 +426,20 @@ class ImprovedPlanner(PaperPlanner):
     def step(self, nav: NavEstimate, posterior: Posterior, detection: Detection | None) -> PlanCommand:
         if detection is not None and self.cable_memory is not None:
             self.cable_memory.add(self.frame.to_cable(np.asarray(detection.observation.points_enu_m, float)))
-        if self.cfg.backtrack_to_start and detection is not None and not self.ever_detected:
+        camera = detection is not None and detection.observation.source != "tracker"
+        first_camera, self.camera_found = camera and not self.camera_found, self.camera_found or camera
+        # The trip back is for the camera: a tracker contact too near the start to trigger it (the vehicle
+        # still converging onto the cable from the side) leaves the camera's first find to trigger it
+        # wherever it lies ahead of the trip's turning point: eq. 3 already counts from that contact.
+        first = not self.ever_detected or first_camera
+        if self.cfg.backtrack_to_start and detection is not None and first and not self.trip_started:
             point, _ = detected_line_cable(detection, self.frame, 0.0)
-            if point[0] - self.along_start_m > self.cfg.backtrack_min_gap_m:
-                self.to_start, self.ever_detected, self.leg = True, True, None
+            if not self.ever_detected:
+                trip = point[0] - self.along_start_m > self.cfg.backtrack_min_gap_m
+            else:  # the camera's first find after a tracker contact: back to where the trip turns
+                trip = point[0] > self.along_start_m - self.cfg.end_margin_m
+            if trip:
+                self.to_start, self.ever_detected, self.leg, self.trip_started = True, True, None, True
         if self.to_start:
             return self._back_to_start(PosteriorView(posterior), self.frame.to_cable(nav.position_enu_m[:2]), detection)
         return super().step(nav, posterior, detection)
