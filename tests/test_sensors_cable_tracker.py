@@ -272,7 +272,7 @@ def test_in_tracker_mode_the_vehicle_stays_over_the_buried_cable(tracked, tracke
     # Within half the camera's swath (1.7 m footprint) the whole way: the camera sees the cable where it emerges.
     assert on_tracker.sum() > 10 and off_m.max() < 0.5
     # Eq. (3) starts at the first find by either sensor; the camera-start variant is reported beside it.
-    assert 0.0 < res["efficiency_from_camera_find"] <= 1.0
+    assert 0.0 < res["efficiency_from_camera_find_frac"] <= 1.0
 
 
 def test_tracker_only_ignores_the_camera_but_still_scores_it(tracker_route):
@@ -284,7 +284,7 @@ def test_tracker_only_ignores_the_camera_but_still_scores_it(tracker_route):
 def test_camera_only_has_no_tracker_metrics(tracker_route):
     res = run_mission(_cfg(tracker_route))
     assert "tracker_records" not in res and res["buried_within_0p5m_relative_frac"] is not None
-    assert res["efficiency_from_camera_find"] == res["observation_efficiency"]  # no tracker: the same start
+    assert res["efficiency_from_camera_find_frac"] == res["observation_efficiency"]  # no tracker: the same start
 
 
 @pytest.mark.parametrize(

@@ -35,6 +35,7 @@ RESULT_COLUMNS = (
     "detected_coverage_exposed",
     "detected_efficiency",
     "efficiency_all_cable_frac",
+    "efficiency_from_camera_find_frac",
     "first_detection_arc_frac",
     "time_to_first_detection_s",
     "distance_per_observed_m",
@@ -55,6 +56,11 @@ METRIC_TITLES = {
 EXTRA_METRICS: dict[str, tuple[str, str, float]] = {
     "efficiency_all_cable_frac": (
         "eq. (3) with all cable after the first find (buried too) as denominator",
+        "%",
+        100.0,
+    ),
+    "efficiency_from_camera_find_frac": (
+        "eq. (3) counted from the camera's own first find (eq. 3: the first find by either sensor)",
         "%",
         100.0,
     ),

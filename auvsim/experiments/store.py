@@ -46,6 +46,7 @@ RESULT_SCHEMA = {
             "detected_coverage_exposed",
             "detected_efficiency",
             "efficiency_all_cable_frac",
+            "efficiency_from_camera_find_frac",
             "first_detection_arc_frac",
             "truth_in_band_frac",
             "truth_in_relative_band_frac",

@@ -183,7 +183,7 @@ class MissionScoring:
             "efficiency_all_cable_frac": float(efficiency_all_cable(observed, self.log.first_observation_m, length)),
             # Eq. (3) counted from the camera's own first find: equal to eq. (3) without a tracker; with one,
             # eq. (3) starts at the first find by either sensor (the paper: "after the AUV finds the cable").
-            "efficiency_from_camera_find": float(
+            "efficiency_from_camera_find_frac": float(
                 observation_efficiency(observed, self._exposed, self.log.first_camera_observation_m, length)
             ),
             "detected_efficiency": float(
