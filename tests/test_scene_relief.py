@@ -82,15 +82,37 @@ def test_ripples_are_geometry_with_the_seabed_amplitude_along_the_wave_vector(sc
     assert np.max(np.abs(relief - sb.ripples_m(xy[:, 0], xy[:, 1]))) < 0.2 * amp
 
 
-def test_no_relief_on_the_cable_axis_or_beyond_the_band(scene):
-    t, r = scene.terrain, scene.route
-    exposed = np.concatenate(
-        [np.linspace(0.5, 6.0, 50), np.linspace(14.3, 17.5, 40)]
-    )  # a fine cell clear of any scour pit
-    for s in exposed:
-        for off in (0.0, 0.5 * scene_cfg().cable_diameter_m):
-            p = _along_cable(r, float(s), off)[0]
-            assert float(t.height_m(p[0], p[1])) == pytest.approx(float(t.base_height_m(p[0], p[1])), abs=1e-12)
+def _fine_vertices_xy(t) -> tuple[np.ndarray, np.ndarray]:
+    """(ENU xy (M, 2), pit depth (M,)) of every fine vertex of the terrain's relief."""
+    rel = t.relief
+    k = rel.k
+    fine = rel.fine(np.arange(len(rel.cells_ij)))
+    u = np.arange(k + 1) / k
+    a = t.a0_m + (rel.cells_ij[:, 0, None, None] + u[None, :, None]) * t.da_m
+    n = t.n0_m + (rel.cells_ij[:, 1, None, None] + u[None, None, :]) * t.dn_m
+    a, n = np.broadcast_arrays(a, n)
+    return t.frame.to_world(np.column_stack([a.ravel(), n.ravel()])), fine.pit_m.ravel()
+
+
+def test_ripples_run_up_to_and_under_the_cable_and_stop_beyond_the_band(scene):
+    t, r, sb = scene.terrain, scene.route, scene.route.seabed
+    amp = sb.ripple_amplitude_m
+    # Every fine vertex within 0.3 m of the axis and clear of a scour pit: the bed is the ripple function itself
+    # (no flattened strip along the cable that a detector could learn as a line).
+    xy, pit = _fine_vertices_xy(t)
+    an = r.truth_frame.to_cable(xy)
+    axis_n = np.interp(an[:, 0], *r.truth_frame.to_cable(r.points_enu_m[:, :2]).T)
+    near = (np.abs(an[:, 1] - axis_n) < 0.3) & (pit == 0) & (an[:, 0] > 0.5) & (an[:, 0] < 17.5)
+    assert near.sum() > 300
+    relief = t.height_m(xy[near, 0], xy[near, 1]) - t.base_height_m(xy[near, 0], xy[near, 1])
+    assert np.max(np.abs(relief - sb.ripples_m(xy[near, 0], xy[near, 1]))) < 1e-9
+    assert np.ptp(relief) > 1.8 * amp  # crests and troughs both reach the cable
+    # On the axis itself, between the vertices: the seabed's sinusoid within the facets' piecewise-linear error.
+    exposed = np.concatenate([np.linspace(0.5, 6.0, 50), np.linspace(14.3, 17.5, 40)])  # clear of any scour pit
+    on = np.array([_along_cable(r, float(s), 0.0)[0] for s in exposed])
+    rel_on = t.height_m(on[:, 0], on[:, 1]) - t.base_height_m(on[:, 0], on[:, 1])
+    assert np.max(np.abs(rel_on - sb.ripples_m(on[:, 0], on[:, 1]))) < 0.2 * amp
+    assert np.ptp(rel_on) > amp
     far = _along_cable(r, 5.0, scene_cfg().relief_halfwidth_m + 0.05, 60)
     assert np.allclose(t.height_m(far[:, 0], far[:, 1]), t.base_height_m(far[:, 0], far[:, 1]), rtol=0, atol=1e-12)
     near = _along_cable(r, 5.0, 1.0, 60)
@@ -143,8 +165,9 @@ def test_depth_image_shows_the_ripples_and_the_knob_turns_them_off(scene):
 
 def test_scour_pit_lowers_the_bed_beside_exposed_cable_before_a_transition_only(scene):
     r, t, sc = scene.route, scene.terrain, scene_cfg()
+    pits_only = build_terrain(r, _cfg("scene.relief_halfwidth_m=0").scene)
     xy = scene.profile.centre_enu_m[:, :2]
-    pit = t.base_height_m(xy[:, 0], xy[:, 1]) - t.height_m(xy[:, 0], xy[:, 1])
+    pit = pits_only.base_height_m(xy[:, 0], xy[:, 1]) - pits_only.height_m(xy[:, 0], xy[:, 1])
     u = burial_distance_m(r, r.arc_m)
     zone = (u > -0.5 * sc.transition_length_m - sc.scour_length_m) & (u < -0.5 * sc.transition_length_m)
     depth = sc.scour_depth_diameters * sc.cable_diameter_m
@@ -160,25 +183,38 @@ def test_scour_pit_lowers_the_bed_beside_exposed_cable_before_a_transition_only(
     # Beside the pit the bed is lowered too, and beyond its half-width it is not.
     at = float(r.arc_m[zone & (r.arc_m < BURIED[0])][np.argmax(pit[zone & (r.arc_m < BURIED[0])])])
     beside = _along_cable(r, at, 0.25 * sc.scour_width_m)[0]
-    assert float(t.base_height_m(*beside) - t.height_m(*beside)) > 0.3 * depth
-    pits_only = build_terrain(r, _cfg("scene.relief_halfwidth_m=0").scene)
     fine_diag = float(np.hypot(t.da_m, t.dn_m)) / t.relief.k
     outside = _along_cable(r, at, 0.5 * sc.scour_width_m + fine_diag)[0]
     assert float(pits_only.base_height_m(*outside) - pits_only.height_m(*outside)) == pytest.approx(0.0, abs=1e-12)
     assert float(pits_only.base_height_m(*beside) - pits_only.height_m(*beside)) > 0.3 * depth
+    # With the ripples: the pit's flow planes them, so its deepest floor is the ripple-free pit, and its fine
+    # vertices' pit depths are the pits-only terrain's.
+    pit_full = t.base_height_m(xy[:, 0], xy[:, 1]) - t.height_m(xy[:, 0], xy[:, 1])
+    deep = zone & (pit > 0.95 * depth)
+    assert deep.any() and np.max(np.abs(pit_full[deep] - pit[deep])) < 0.1 * sc.cable_diameter_m
 
 
-def test_cable_keeps_its_height_and_free_spans_over_the_pit(scene):
-    flat = build_scene(_route(), _cfg("scene.scour_depth_diameters=0"), cache_dir=None, clutter=False)
-    assert np.array_equal(scene.profile.centre_enu_m, flat.profile.centre_enu_m)  # the cable's own z unchanged
+def test_cable_keeps_its_height_crests_cover_its_underside_and_it_free_spans_over_the_pit(scene):
+    sc, amp = scene_cfg(), scene.route.seabed.ripple_amplitude_m
+    for other in ("scene.scour_depth_diameters=0", "scene.relief_halfwidth_m=0"):
+        flat = build_scene(_route(), _cfg(other), cache_dir=None, clutter=False)
+        assert np.array_equal(scene.profile.centre_enu_m, flat.profile.centre_enu_m)  # the cable's own z unchanged
+    r = scene.route
     xy = scene.profile.centre_enu_m[:, :2]
-    bottom = scene.profile.centre_enu_m[:, 2] - 0.5 * scene_cfg().cable_diameter_m
-    surface = scene.terrain.height_m(xy[:, 0], xy[:, 1])
-    exposed = scene.profile.exposure == 1.0
-    gap = bottom[exposed] - surface[exposed]
-    assert gap.min() > -1e-9  # the terrain never pokes through exposed cable
-    assert gap.max() > 0.5 * scene_cfg().scour_depth_diameters * scene_cfg().cable_diameter_m  # a free span
-    assert np.mean(gap < 1e-6) > 0.6  # elsewhere it rests on the bed
+    bottom = scene.profile.centre_enu_m[:, 2] - 0.5 * sc.cable_diameter_m
+    gap = bottom - scene.terrain.height_m(xy[:, 0], xy[:, 1])
+    u = burial_distance_m(r, r.arc_m)
+    t_half = 0.5 * sc.transition_length_m
+    share = scour_along(u, sc.transition_length_m, sc.scour_length_m)
+    free = (u < -t_half - sc.scour_length_m - 0.2) & (scene.profile.exposure == 1.0)  # rippled bed, no pit
+    # The cable lies at the rippled bed's mean: crests bury its underside by up to one amplitude, troughs pass
+    # under it by as much, and both happen along the route.
+    assert gap[free].min() > -amp - 2e-3 and gap[free].max() < amp + 2e-3
+    assert (gap[free] < -0.5 * amp).any() and (gap[free] > 0.5 * amp).any()
+    # Over the deeper half of a scour pit the bed stays below the cable: a free span.
+    span = share >= 0.5
+    assert span.any() and gap[span].min() > -1e-9
+    assert gap[span].max() > 0.5 * sc.scour_depth_diameters * sc.cable_diameter_m
 
 
 def test_scour_geoms_are_labelled_sediment_mound_and_tiles_swap_with_coarse_patches(scene):

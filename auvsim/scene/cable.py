@@ -115,7 +115,8 @@ def cable_profile(route: Route, terrain: TerrainGrid, cfg: SceneConfig, seed: in
     rng = np.random.default_rng([seed, 0xCAB7E])
     xy = route.points_enu_m[:, :2]
     arc = route.arc_m
-    # The coarse bed, not the relief: ripples keep clear of the cable, and over a scour pit it free-spans.
+    # The coarse bed, not the relief: the cable lies at the rippled bed's mean level (crests partly bury it,
+    # troughs pass under it), and over a scour pit it free-spans.
     surf = terrain.base_height_m(xy[:, 0], xy[:, 1])
     exposure, sink = burial_profile(route, cfg, rng, arc)
     mound, berm = mound_profile(route, cfg, arc)

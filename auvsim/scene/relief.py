@@ -196,11 +196,11 @@ def build_relief(terrain, route: Route, sc: SceneConfig) -> Relief | None:
     """Refine the coarse cells that carry ripple relief (within `relief_halfwidth_m` of the cable) or a scour pit.
 
     Ripple heights are `route.seabed.ripples_m` (the seabed's own ripple field, so crests line up with
-    the texture banding), faded in from zero beyond the cable's clearance (a fine triangle that touches
-    the cable carries none, so the cable rests on the same bed as without relief) and out to zero at the
+    the texture banding), unchanged up to and under the cable (which lies at the mean, coarse bed: crests
+    cover part of it, troughs pass under it; no flattened strip marks its line) and faded to zero at the
     band's edge. Scour pits lower the bed by `scour_depth_diameters` x D under and beside the exposed
-    cable before each burial transition (`scour_along`), over a cosine cross-section `scour_width_m` wide.
-    None when neither applies.
+    cable before each burial transition (`scour_along`), over a cosine cross-section `scour_width_m` wide,
+    and plane the ripples inside them in proportion. None when neither applies.
     """
     amp = float(route.seabed.ripple_amplitude_m)
     ripples = sc.relief_halfwidth_m > 0 and amp > 0
@@ -280,7 +280,7 @@ def _fine_vertices(
     vertex's floats do not depend on which other vertices or cells share the batch: a whole cell and a
     few of its vertices asked for alone give the same numbers.
     """
-    terrain, route, sc, k = inp.terrain, inp.route, inp.sc, inp.k
+    terrain, route, sc = inp.terrain, inp.route, inp.sc
     na, nn = terrain.shape
     da, dn = terrain.da_m, terrain.dn_m
     half_w = inp.half_w
@@ -295,15 +295,24 @@ def _fine_vertices(
     away = np.where(np.isfinite(d)[:, None], (xy - foot) / np.maximum(d, 1e-9)[:, None], 0.0)  # grad of d
     relief = np.zeros(len(xy))
     grad = np.zeros((len(xy), 2))
+    # Scour pit: depth share `pit_s` (0..1) of the pit's own cross-section at each vertex.
+    pit_s, dpit_s = np.zeros(len(xy)), np.zeros(len(xy))
+    depth_m = sc.scour_depth_diameters * sc.cable_diameter_m
+    if inp.pits and half_w > 0:
+        share = scour_along(burial_distance_m(route, arc), sc.transition_length_m, sc.scour_length_m)
+        x = np.clip(d / half_w, 0.0, 1.0)
+        pit_s = share * 0.5 * (1.0 + np.cos(np.pi * x))
+        dpit_s = share * -0.5 * np.pi / half_w * np.sin(np.pi * x) * (d < half_w)  # d(pit_s)/dd
     if inp.ripples:
         sb = route.seabed
         lam = float(sb.ripple_wavelength_m)
-        fine_diag = float(np.hypot(da, dn)) / k
-        clear = 0.5 * sc.cable_diameter_m + fine_diag + 0.01
-        e_in, de_in = _smoothstep((d - clear) / (0.25 * lam))
+        # Ripples run on to and under the cable: it lies at the mean bed, so crests partly cover its underside
+        # and troughs pass beneath it (a small cable on a mobile rippled bed self-buries in the crests; Sumer &
+        # Fredsoe 2002, ch. 3). They fade out only at the band's edge, and inside a scour pit, whose flow under the
+        # free-spanning cable planes its floor (the pit's share, 1 where it is deepest, 0 at its rim).
         e_out, de_out = _smoothstep((sc.relief_halfwidth_m - d) / (0.5 * lam))
-        env = e_in * e_out
-        denv = de_in / (0.25 * lam) * e_out - e_in * de_out / (0.5 * lam)
+        env = e_out * (1.0 - pit_s)
+        denv = -de_out / (0.5 * lam) * (1.0 - pit_s) - e_out * dpit_s
         rip = sb.ripples_m(xy[:, 0], xy[:, 1])
         h = 1e-4
         grip = np.column_stack(
@@ -314,14 +323,9 @@ def _fine_vertices(
         ) / (2 * h)
         relief += env * rip
         grad += env[:, None] * grip + (rip * denv)[:, None] * away
-    pit = np.zeros(len(xy))
-    if inp.pits and half_w > 0:
-        share = scour_along(burial_distance_m(route, arc), sc.transition_length_m, sc.scour_length_m)
-        depth = sc.scour_depth_diameters * sc.cable_diameter_m * share
-        x = np.clip(d / half_w, 0.0, 1.0)
-        pit = depth * 0.5 * (1.0 + np.cos(np.pi * x))
-        grad -= (depth * -0.5 * np.pi / half_w * np.sin(np.pi * x))[:, None] * away
-        relief -= pit
+    pit = depth_m * pit_s
+    grad -= (depth_m * dpit_s)[:, None] * away
+    relief -= pit
     shape = base.shape
     z_fine = base + relief.reshape(shape)
     if not normals:
