@@ -89,3 +89,60 @@ def test_no_gl_backend_gives_a_clear_error_naming_what_to_install(monkeypatch):
         _gl_context(64, 48)
     msg = str(exc.value)
     assert "\n" not in msg and "libegl1" in msg and "libosmesa6" in msg and "MUJOCO_GL" in msg
+
+
+def _flat_bed_scene(cells: int) -> tuple:
+    """The vehicle over a flat 6 m square seabed mesh of `cells` x `cells` squares (uniform albedo)."""
+    import mujoco
+
+    from auvsim.scene.names import VEHICLE_PREFIX
+    from auvsim.testing.tiny_scene import VEHICLE_XML
+
+    spec = mujoco.MjSpec()
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 80, 60
+    spec.visual.headlight.active = 0
+    spec.stat.extent, spec.stat.center = 10.0, [0.0, 0.0, 0.0]
+    t = np.linspace(-3.0, 3.0, cells + 1)
+    xx, yy = np.meshgrid(t, t, indexing="ij")
+    v = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)])
+    i00 = (np.arange(cells)[:, None] * (cells + 1) + np.arange(cells)[None, :]).ravel()
+    faces = np.concatenate(
+        [np.column_stack([i00, i00 + cells + 1, i00 + cells + 2]), np.column_stack([i00, i00 + cells + 2, i00 + 1])]
+    )
+    spec.add_mesh(
+        name="bed",
+        uservert=v.ravel().tolist(),
+        userface=faces.ravel().tolist(),
+        usernormal=np.tile([0.0, 0.0, 1.0], len(v)).tolist(),
+        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL,
+    )
+    spec.worldbody.add_geom(name="bed", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="bed", rgba=[0.5, 0.45, 0.35, 1], contype=0, conaffinity=0)  # fmt: skip
+    spec.worldbody.add_frame().attach_body(mujoco.MjSpec.from_file(str(VEHICLE_XML)).body("auv"), VEHICLE_PREFIX, "")
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    jnt = model.joint(VEHICLE_PREFIX + "root")
+    data.qpos[jnt.qposadr[0] : jnt.qposadr[0] + 7] = [0.4, -0.3, 1.5, 1, 0, 0, 0]
+    mujoco.mj_forward(model, data)
+    return model, data, VEHICLE_PREFIX + "camera"
+
+
+@pytest.mark.parametrize("shadows", ["none", "all"])
+def test_lamp_light_on_the_seabed_does_not_depend_on_its_triangle_size(shadows):
+    # MuJoCo lights per vertex: a spot lamp on 3 m triangles is sampled at their corners only, and the lamp
+    # pool and its brightness differ from the same bed in 5 cm triangles (a step where the two meet). With the
+    # lamps drawn as directional lights and their beam applied by the image formation the two agree; lamps
+    # casting shadow maps stay spot lights (the shadow needs the lamp's frustum) and keep the dependence.
+    cam_cfg = CameraConfig(width_px=80, height_px=60, lamp_shadows=shadows)
+    water = WaterConfig(jerlov="I", marine_snow=False, forward_scatter=False, blur_sigma_px=0.0)
+    imgs = []
+    for cells in (2, 120):
+        model, data, name = _flat_bed_scene(cells)
+        with CameraRenderer(model, cam_cfg, name, water=water, seed=1) as cam:
+            imgs.append(cam.water.radiance(*cam.render_raw(data))[..., 1])
+    coarse, fine = imgs
+    assert fine[30, 40] > 1.5 * fine[2, 2]  # the lamp pool: bright under the lamps, darker in the corners
+    rel = np.abs(coarse - fine) / fine.max()
+    if shadows == "none":
+        assert rel.max() < 0.02
+    else:
+        assert rel.max() > 0.1  # per-vertex spot lights on 3 m triangles: the known limit with shadows on

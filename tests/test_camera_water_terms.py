@@ -32,17 +32,23 @@ def ray_at(intr: Intrinsics, u, v) -> np.ndarray:
     return np.stack(np.broadcast_arrays((u - intr.cx) / intr.fx, -(v - intr.cy) / intr.fy, -1.0), axis=-1)
 
 
+@pytest.mark.parametrize("gl", ["spot", "directional"])
 @pytest.mark.parametrize(("grid_step_px", "depth_m"), [(16, 1.5), (1, 0.3)])
-def test_two_lamps_on_a_tilted_seabed_weigh_by_their_incidence_on_it(grid_step_px, depth_m):
-    # A slope facing the port lamp: each lamp's share of what the GL pass drew is its cos(incidence) on the
-    # slope's true normal; a normal facing the camera instead would weigh the lamps differently. Close up on
-    # the finest grid the normals come from millimetre differences and must still be unit vectors.
+def test_two_lamps_on_a_tilted_seabed_weigh_by_their_incidence_on_it(grid_step_px, depth_m, gl):
+    # A slope facing the port lamp: each lamp's share of the light is its beam x cos(incidence) on the slope's
+    # true normal over d^2; a normal facing the camera instead would weigh the lamps differently. What the GL
+    # pass drew is divided out: a spot lamp's beam x cos(incidence), or a directional light's cosine against its
+    # axis (the lamps that cast no shadow). Close up on the finest grid the normals come from millimetre
+    # differences and must still be unit vectors.
     normal = np.array([-1.0, 0.0, 1.2]) / math.hypot(1.0, 1.2)
     lamps = [
-        Lamp(np.array([-0.3, 0.1, 0.0]), np.array([0.0, 0.0, -1.0]), 2.0, math.radians(80), 10.0),
-        Lamp(np.array([0.25, 0.0, 0.05]), np.array([0.0, 0.0, -1.0]), 2.0, math.radians(80), 40.0),
-    ]
+        Lamp(np.array([-0.3, 0.1, 0.0]), np.array([0.0, 0.0, -1.0]), 2.0, math.radians(80), 10.0, name="port"),
+        Lamp(np.array([0.25, 0.0, 0.05]), np.array([0.1, 0.0, -1.0]) / math.hypot(0.1, 1.0), 2.0, math.radians(80),
+             40.0, name="stbd"),
+    ]  # fmt: skip
     f = formation("3C", lamps, grid_step_px=grid_step_px, **QUIET)
+    if gl == "spot":
+        f.gl_spot_lamps = frozenset({"port", "stbd"})
     intr = f.intr
     depth = plane_depth(intr, normal, np.array([0.0, 0.0, -depth_m]))
     terms = f.coarse_terms(depth)
@@ -57,7 +63,7 @@ def test_two_lamps_on_a_tilted_seabed_weigh_by_their_incidence_on_it(grid_step_p
         cos_axis = u @ lamp.axis_cam
         beam = np.where(cos_axis >= math.cos(lamp.cutoff_rad), np.clip(cos_axis, 0, 1) ** lamp.exponent, 0)
         geo = beam * np.clip(-(u @ normal), 0, None)
-        den += GL_LIGHT_LEVEL * geo
+        den += GL_LIGHT_LEVEL * (geo if gl == "spot" else max(0.0, -float(lamp.axis_cam @ normal)))
         num += (lamp.intensity_w_sr * geo / dist**2)[..., None] * np.exp(-dist[..., None] * c)
     r = np.linalg.norm(pts, axis=-1)
     want = num / den[..., None] / math.pi * np.exp(-r[..., None] * c)

@@ -10,6 +10,8 @@ from auvsim.config import load_config
 from auvsim.errors import ConfigError
 from auvsim.routes import REFERENCE_ROUTES, reference_route
 from auvsim.scene import build_scene
+from auvsim.scene.burial import burial_distance_m
+from auvsim.scene.relief import scour_along
 
 SEG_W, SEG_H = 160, 120  # ~1 cm per pixel at 1.5 m: the 25 mm cable is a few pixels wide
 
@@ -148,19 +150,20 @@ def test_visible_fraction_falls_across_a_transition_zone(scenes, seg_renderers):
 
 
 def test_exposed_cable_bottom_sits_on_the_rendered_terrain(scenes):
-    """Rays on the compiled model: cable top minus terrain equals one diameter where exposed (off scour pits)."""
+    """Rays on the compiled model: cable top minus the mean bed equals one diameter where exposed (off scour pits)."""
     s = scenes[3]
     m, d = s.model, s.data
     diameter = load_config().scene.cable_diameter_m
     xy = s.profile.centre_enu_m[:, :2]
-    pit = s.terrain.base_height_m(xy[:, 0], xy[:, 1]) - s.terrain_height_m(xy[:, 0], xy[:, 1])
-    ex = (s.profile.exposure == 1.0) & (pit < 1e-9)
+    sc = load_config().scene
+    pit = scour_along(burial_distance_m(s.route, s.profile.arc_m), sc.transition_length_m, sc.scour_length_m + 0.2)
+    ex = (s.profile.exposure == 1.0) & (pit == 0)
     idx = np.flatnonzero(ex)[:: max(1, ex.sum() // 150)]
     s.cull_clutter(xy[0], np.inf)  # every relief tile drawn, as near the camera
     terrain_ids = s.terrain_geom_ids
     geomid = np.zeros(1, np.int32)
     down = np.array([0.0, 0.0, -1.0])
-    gaps, model_err = [], []
+    gaps, model_err, ripple = [], [], []
     for i in idx:
         x, y, _ = s.profile.centre_enu_m[i]
         ground = float(s.terrain_height_m(x, y))
@@ -176,9 +179,14 @@ def test_exposed_cable_bottom_sits_on_the_rendered_terrain(scenes):
         m.geom_group[terrain_ids] = saved
         assert geomid[0] in s.cable_geom_ids
         model_err.append((top[2] - dist_t) - ground)
-        gaps.append((top[2] - dist_c) - diameter - (top[2] - dist_t))
+        gaps.append((top[2] - dist_c) - diameter - float(s.terrain.base_height_m(x, y)))
+        ripple.append((top[2] - dist_t) - float(s.terrain.base_height_m(x, y)))
     assert np.max(np.abs(model_err)) < 1e-3  # terrain_height_m is the surface MuJoCo draws
-    assert np.max(np.abs(gaps)) < 3e-3  # cable bottom within a few millimetres of it
+    # The cable bottom lies on the mean bed within a few millimetres; the drawn sand ripples run on under
+    # it, their crests partly covering it and their troughs passing below (no flattened strip along it).
+    assert np.max(np.abs(gaps)) < 3e-3
+    amp = s.route.seabed.ripple_amplitude_m
+    assert np.max(np.abs(ripple)) < amp + 2e-3 and np.ptp(ripple) > amp
 
 
 def test_buried_cable_lies_under_the_sediment(scenes):

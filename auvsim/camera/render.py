@@ -249,6 +249,7 @@ class CameraRenderer:
         self.lamps = vehicle_lamps(model, camera_name, cfg.lamp_power_w)
         shadow_names = {"none": [], "one": [lp.name for lp in self.lamps[:1]], "all": [lp.name for lp in self.lamps]}
         self._shadow_ids = {int(model.light(n).id) for n in shadow_names[cfg.lamp_shadows]}
+        self._spot_names = frozenset(shadow_names[cfg.lamp_shadows])  # shadow maps need the spot's frustum
         try:
             self._day_id = int(model.light(DAYLIGHT_NAME).id)
         except KeyError:
@@ -257,6 +258,8 @@ class CameraRenderer:
             if rng is None:
                 rng = np.random.default_rng([water.seed] if seed is None else [water.seed, seed])
             water = ImageFormation(water, self.intr, self.lamps, rng, route_depth_m, cfg, daylight=self._day_id >= 0)
+        if water is not None:
+            water.gl_spot_lamps = self._spot_names
         self.water = water
         w, h = self.intr.width, self.intr.height
         # The shadow map is allocated with the GL context: size it first (MuJoCo's default 4096 costs ~4x).
@@ -328,13 +331,20 @@ class CameraRenderer:
         lit = {self._light_id(lp.name) for lp in self.water.lamps}
         for k in range(self._scene.nlight):
             light = self._scene.lights[k]
-            ours = int(light.id) in lit or (int(light.id) == self._day_id and self._day_id >= 0)
+            lid = int(light.id)
+            ours = lid in lit or (lid == self._day_id and self._day_id >= 0)
             level = GL_LIGHT_LEVEL if ours and not light.headlight else 0.0
             light.diffuse[:] = level
             light.ambient[:] = 0.0
             light.specular[:] = 0.0
             light.attenuation[:] = [1.0, 0.0, 0.0]
-            light.castshadow = int(int(light.id) in self._shadow_ids and not light.headlight)
+            light.castshadow = int(lid in self._shadow_ids and not light.headlight)
+            if lid in lit and lid not in self._shadow_ids:
+                # MuJoCo lights per vertex: a spot's cone sampled at a coarse terrain's 2-3 m vertices misses
+                # the lamp pool and steps in brightness where finer geometry begins. A directional light along
+                # the lamp's axis is exact per vertex (cosine against a smooth normal); the image formation
+                # applies the beam pattern and the true incidence per pixel (`ImageFormation.gl_spot_lamps`).
+                light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
 
     def _light_id(self, name: str) -> int:
         try:

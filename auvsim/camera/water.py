@@ -89,6 +89,10 @@ class ImageFormation:
     ) -> None:
         self.cfg = cfg
         self.intr = intr
+        # Names of the lamps the GL pass draws as spot lights (the shadow-casting ones): their beam pattern and
+        # incidence are in the GL image. The others are drawn as directional lights along their axes, and the
+        # beam and true incidence come from here, per grid node, whatever the meshes' vertex spacing.
+        self.gl_spot_lamps: frozenset[str] = frozenset()
         self._bs_table: tuple[np.ndarray, np.ndarray] | None = None
         # True: the backscatter integral is tabulated along every grid ray once per water and lamps, and each
         # frame reads it (a mission: one water, fixed lamps). False: each frame integrates every ray up to its
@@ -164,7 +168,11 @@ class ImageFormation:
         for lamp in self.lamps:
             dist, u, beam = lamp_rays(lamp, pts)
             geo = beam * np.clip(-np.sum(u * nrm, axis=-1), 0, None)
-            den += np.float32(GL_LIGHT_LEVEL) * geo
+            if lamp.name in self.gl_spot_lamps:
+                den += np.float32(GL_LIGHT_LEVEL) * geo
+            else:  # drawn as a directional light along the lamp's axis (render.CameraRenderer._update)
+                axis = lamp.axis_cam.astype(np.float32)
+                den += np.float32(GL_LIGHT_LEVEL) * np.clip(-np.sum(axis * nrm, axis=-1), 0, None)
             e = np.float32(lamp.intensity_w_sr) * geo / dist**2
             num += e[..., None] * np.exp(-dist[..., None] * self.c)
         if self.daylight:
