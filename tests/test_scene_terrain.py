@@ -1,4 +1,4 @@
-"""Terrain grid: the one-point height lookup the mission uses every frame equals the array lookup exactly."""
+"""Terrain grid: the one-point height lookup equals the array lookup exactly; the sediment texture's grain."""
 
 import numpy as np
 import pytest
@@ -19,3 +19,29 @@ def test_scalar_height_is_the_array_height_exactly_inside_and_outside_the_grid(p
     assert np.array_equal(arr, one)
     assert np.ptp(arr) > 0.1  # relief, not a flat plane that any formula would match
     assert np.ndim(t.height_m(np.array(xy[0, 0]), np.array(xy[0, 1]))) == 0
+
+
+def test_sediment_texture_has_grain_at_the_cameras_pixel_scale():
+    # At 1.5 m a pixel spans ~2.7 mm of seabed: texels no larger than that, carrying mm-scale grain contrast
+    # (the smooth blobs alone looked out of focus next to the sharp cable).
+    import math
+
+    from auvsim.scene.terrain import RippleField, sediment_texture
+
+    cfg = load_config()
+    sc, cam = cfg.scene, cfg.camera
+    lam = 0.6
+    tile_m = sc.texture_ripple_periods * lam
+    pixel_m = 2 * 1.5 * math.tan(math.radians(cam.fovx_deg) / 2) / cam.width_px
+    assert tile_m / sc.texture_size_px <= pixel_m
+    rip = RippleField(np.array([1.0, 0.0]), lam, 0.0, 0.015)
+    g = sediment_texture(
+        rip, sc.texture_ripple_periods, sc.texture_size_px, np.random.default_rng(0), (0.42, 0.39, 0.33)
+    )
+    g = g[..., 1].astype(float)
+    hp = g - 0.25 * (np.roll(g, 1, 0) + np.roll(g, -1, 0) + np.roll(g, 1, 1) + np.roll(g, -1, 1))
+    assert np.median(np.abs(hp)) > 0.02 * g.mean()  # texel-to-texel grain, not only sparse grit
+    again = sediment_texture(
+        rip, sc.texture_ripple_periods, sc.texture_size_px, np.random.default_rng(0), (0.42, 0.39, 0.33)
+    )
+    assert np.array_equal(again[..., 1], g.astype(np.uint8))  # seeded: the same texture

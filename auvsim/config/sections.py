@@ -125,7 +125,12 @@ class SceneConfig:
     terrain_max_triangles: int = knob(24000, lo=2, hi=5_000_000, doc="triangle budget of the terrain mesh (fps)")
     terrain_min_spacing_m: float = knob(0.25, lo=0.01, hi=100.0, doc="finest terrain grid spacing")
     terrain_rgb: list = knob([0.42, 0.39, 0.33], lo=0.0, hi=1.0, length=3, doc="sediment base colour")
-    texture_size_px: int = knob(512, lo=16, hi=4096, doc="sediment texture tile resolution")
+    texture_size_px: int = knob(
+        1024,
+        lo=16,
+        hi=4096,
+        doc="sediment texture tile resolution (1024: 2.3 mm texels, finer than the camera's 2.7 mm pixels at 1.5 m)",
+    )
     texture_ripple_periods: int = knob(4, lo=1, hi=64, doc="ripple wavelengths per texture tile")
     shallow_depth_m: float = knob(200.0, lo=0.0, hi=11000.0, doc="routes shallower than this get downwelling light")
     ambient_rgb: list = knob(

@@ -235,6 +235,14 @@ def sediment_texture(
     shade = band[None, :] * (1.0 + 0.10 * _periodic_noise(rng, size_px, 6.0) + 0.05 * _periodic_noise(rng, size_px, 40))
     grit = rng.random((size_px, size_px)) < 0.004
     shade = np.where(grit, shade * 1.5, shade)
+    # Centimetre and millimetre grain (sand, shell fragments, burrow openings): without it the bed is smooth
+    # blobs that look out of focus beside the sharp cable at 1-2 m. Drawn after the rest, so the coarser
+    # patterns keep their seeds. Scales in cycles per tile, from the tile's length (periods x wavelength);
+    # amplitudes by eye against seabed photographs, not measured values.
+    tile_m = periods * ripple.wavelength_m
+    nyquist = size_px / 2
+    for feature_m, amp in ((0.02, 0.06), (0.005, 0.08)):
+        shade = shade * (1.0 + amp * _periodic_noise(rng, size_px, min(tile_m / feature_m, nyquist)))
     rgb = np.clip(shade[..., None] * np.asarray(base_rgb)[None, None, :], 0.0, 1.0)
     # Image rows run along v; columns along u (ripple wave vector).
     return (rgb * 255).astype(np.uint8)
