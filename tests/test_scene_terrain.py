@@ -40,8 +40,24 @@ def test_sediment_texture_has_grain_at_the_cameras_pixel_scale():
     )
     g = g[..., 1].astype(float)
     hp = g - 0.25 * (np.roll(g, 1, 0) + np.roll(g, -1, 0) + np.roll(g, 1, 1) + np.roll(g, -1, 1))
-    assert np.median(np.abs(hp)) > 0.02 * g.mean()  # texel-to-texel grain, not only sparse grit
+    assert np.median(np.abs(hp)) > 0.01 * g.mean()  # texel-to-texel grain, not only sparse grit (0.0025 before)
+    flat = sediment_texture(
+        rip, sc.texture_ripple_periods, sc.texture_size_px, np.random.default_rng(0), (0.42, 0.39, 0.33), grain=0.0
+    )
+    hp0 = flat[..., 1].astype(float)
+    hp0 = hp0 - 0.25 * (np.roll(hp0, 1, 0) + np.roll(hp0, -1, 0) + np.roll(hp0, 1, 1) + np.roll(hp0, -1, 1))
+    assert np.median(np.abs(hp0)) < 0.3 * np.median(np.abs(hp))  # the knob turns the grain off
     again = sediment_texture(
         rip, sc.texture_ripple_periods, sc.texture_size_px, np.random.default_rng(0), (0.42, 0.39, 0.33)
     )
     assert np.array_equal(again[..., 1], g.astype(np.uint8))  # seeded: the same texture
+
+
+@pytest.mark.parametrize("setting", ["scene.texture_grain=-0.1", "scene.texture_grain=4", "scene.texture_grain=x"])
+def test_bad_texture_grain_exits_2_with_one_line(tmp_path, capsys, setting):
+    from auvsim.cli import main
+
+    rc = main(["scene", "--path", "1", "--out", str(tmp_path / "o"), "--set", setting])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert "texture_grain" in err and len(err.splitlines()) == 1

@@ -132,6 +132,13 @@ class SceneConfig:
         doc="sediment texture tile resolution (1024: 2.3 mm texels, finer than the camera's 2.7 mm pixels at 1.5 m)",
     )
     texture_ripple_periods: int = knob(4, lo=1, hi=64, doc="ripple wavelengths per texture tile")
+    texture_grain: float = knob(
+        0.5,
+        lo=0.0,
+        hi=3.0,
+        doc="scale of the sediment texture's cm / mm grain contrast (1: 6 % at 2 cm and 8 % at 5 mm; 0.5 chosen by "
+        "eye against seabed photographs, not measured; 0: the smooth mottling alone); detector recall depends on it",
+    )
     shallow_depth_m: float = knob(200.0, lo=0.0, hi=11000.0, doc="routes shallower than this get downwelling light")
     ambient_rgb: list = knob(
         [0.05, 0.07, 0.08], lo=0.0, hi=1.0, length=3, doc="downwelling ambient light of shallow routes"

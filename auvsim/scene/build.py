@@ -286,7 +286,12 @@ def terrain_texture(route: Route, sc: SceneConfig) -> np.ndarray:
     ripple = ripple_field(route.seabed)
     rng = np.random.default_rng([sc.seed, 0x5ED1])
     return sediment_texture(
-        ripple, sc.texture_ripple_periods, sc.texture_size_px, rng, tuple(_rgb("scene.terrain_rgb", sc.terrain_rgb, 3))
+        ripple,
+        sc.texture_ripple_periods,
+        sc.texture_size_px,
+        rng,
+        tuple(_rgb("scene.terrain_rgb", sc.terrain_rgb, 3)),
+        grain=sc.texture_grain,
     )
 
 

@@ -223,9 +223,17 @@ def _periodic_noise(rng: np.random.Generator, size: int, cutoff_px: float) -> np
 
 
 def sediment_texture(
-    ripple: RippleField, periods: int, size_px: int, rng: np.random.Generator, base_rgb: tuple[float, float, float]
+    ripple: RippleField,
+    periods: int,
+    size_px: int,
+    rng: np.random.Generator,
+    base_rgb: tuple[float, float, float],
+    grain: float = 1.0,
 ) -> np.ndarray:
-    """(size, size, 3) uint8 tileable sediment: ripple banding along u, mottling and sparse shell grit."""
+    """(size, size, 3) uint8 tileable sediment: ripple banding along u, mottling, sparse shell grit, cm/mm grain.
+
+    `grain` scales the contrast of the centimetre and millimetre grain (0: none).
+    """
     u = np.arange(size_px) / size_px
     phase = 2 * np.pi * periods * u
     k = 2 * np.pi / ripple.wavelength_m
@@ -242,7 +250,7 @@ def sediment_texture(
     tile_m = periods * ripple.wavelength_m
     nyquist = size_px / 2
     for feature_m, amp in ((0.02, 0.06), (0.005, 0.08)):
-        shade = shade * (1.0 + amp * _periodic_noise(rng, size_px, min(tile_m / feature_m, nyquist)))
+        shade = shade * (1.0 + grain * amp * _periodic_noise(rng, size_px, min(tile_m / feature_m, nyquist)))
     rgb = np.clip(shade[..., None] * np.asarray(base_rgb)[None, None, :], 0.0, 1.0)
     # Image rows run along v; columns along u (ripple wave vector).
     return (rgb * 255).astype(np.uint8)
