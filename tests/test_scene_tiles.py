@@ -143,17 +143,18 @@ def test_rendered_mission_on_tiles_matches_the_whole_scene_mission(short_route_s
 
     sets = [*short_route_sets, *TILE_SETS, "detector.kind=opencv", "run.time_limit_s=40", "scene.clutter=light"]
     runs = {}
-    for tile in ("8", "0"):
+    # 4 m tiles: the vehicle crosses tiles within 40 s whichever way the detector sends it.
+    for tile in ("4", "0"):
         m = Mission(load_config(None, [*sets, f"scene.tile_length_m={tile}"]))
         res = m.run()
         runs[tile] = (m, res)
-    tiled, whole = runs["8"][0], runs["0"][0]
+    tiled, whole = runs["4"][0], runs["0"][0]
     assert tiled.scene.rebuilds >= 2  # it crossed tiles
     assert not hasattr(whole.scene, "rebuilds")
     tr_t = tiled.log.trajectory_columns("true_x_m", "true_y_m")
     tr_w = whole.log.trajectory_columns("true_x_m", "true_y_m")
     np.testing.assert_allclose(tr_t, tr_w, atol=1e-9)
-    assert runs["8"][1]["n_observations"] == runs["0"][1]["n_observations"] > 0
+    assert runs["4"][1]["n_observations"] == runs["0"][1]["n_observations"] > 0
 
 
 def test_oracle_mission_never_compiles_a_render_model(short_route_sets):
