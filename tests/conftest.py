@@ -2,11 +2,24 @@
 
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@pytest.fixture(autouse=True)
+def _fresh_shared_truth():
+    """Each test starts with no shared route/terrain (a test that patches scene code must not get a stale one)."""
+    shared = sys.modules.get("auvsim.scene.shared")  # not imported yet: nothing is cached
+    if shared is not None:
+        shared.clear_shared_truth()
+    yield
+    shared = sys.modules.get("auvsim.scene.shared")
+    if shared is not None:
+        shared.clear_shared_truth()
 
 
 @pytest.fixture(scope="session")

@@ -28,7 +28,7 @@ from auvsim.mission.log import (
 )
 from auvsim.mission.scoring import MissionScoring, NavErrorTally
 from auvsim.planning import PlanCommand, make_planner
-from auvsim.routes import PriorMap, Route, make_prior, route_from_config
+from auvsim.routes import PriorMap, Route, make_prior
 from auvsim.scene.names import VEHICLE_PREFIX
 from auvsim.types import Detection, NavEstimate, Posterior, TruthState
 
@@ -100,11 +100,15 @@ class Mission(MissionScoring):
     def __init__(self, cfg: Config, *, render: bool | None = None) -> None:
         from auvsim.camera import Intrinsics
         from auvsim.scene import build_scene
+        from auvsim.scene.shared import shared_truth
         from auvsim.vehicle import VehicleParams
 
         self.cfg = cfg
         self.steps_per_frame = _check_camera_rate(cfg)
-        self.route: Route = route_from_config(cfg.route)
+        # Route, terrain and cable profile depend on the route and scene config alone: the missions of a
+        # process on one route (a sweep worker's runs) share them and what they cache (relief cells, nav tiles).
+        self.truth = shared_truth(cfg)
+        self.route: Route = self.truth.route
         needs_images = cfg.detector.kind != "oracle" or cfg.run.video
         self.render = needs_images if render is None else render
         # The scene draws from scene.seed only (run.seed just places qpos0, which reset overrides). Clutter is
@@ -114,9 +118,11 @@ class Mission(MissionScoring):
             from auvsim.scene.tiles import TiledScene
 
             # Truth whole, render model per tile near the camera (none at all if nothing renders): flat in length.
-            self.scene = TiledScene(self.route, cfg, clutter=with_clutter)
+            self.scene = TiledScene(
+                self.route, cfg, clutter=with_clutter, terrain=self.truth.terrain, profile=self.truth.profile
+            )
         else:
-            self.scene = build_scene(self.route, cfg, clutter=with_clutter)
+            self.scene = build_scene(self.route, cfg, clutter=with_clutter, terrain=self.truth.terrain)
         # Physics steps the vehicle-only model (flat cost in route length); the render model follows by `sync`.
         self.phys_model, self.phys_data = self.scene.physics_model, self.scene.physics_data
         self.params = VehicleParams.load(_resolve_model(cfg.vehicle.model))
@@ -161,6 +167,7 @@ class Mission(MissionScoring):
             prefix=VEHICLE_PREFIX,
             terrain_height_m=self.scene.terrain_height_m,
             seabed_depth_m=self.route.depth_m,
+            terrain_tiles=self.truth.nav_tiles,
         )
         self.detector = make_detector(cfg, self.route, self.intrinsics, scene=self.scene)
         self.mapper = CableMapper(self.prior, cfg.mapper)

@@ -648,16 +648,22 @@ def render_scene(
 
 
 def build_scene(
-    route: Route, cfg: Config, *, cache_dir: Path | None = Path("cable_meshes"), clutter: bool = True
+    route: Route,
+    cfg: Config,
+    *,
+    cache_dir: Path | None = Path("cable_meshes"),
+    clutter: bool = True,
+    terrain: TerrainGrid | None = None,
 ) -> Scene:
     """Build and compile the whole scene for `route`; cable meshes come from `cache_dir` when cached (None: no cache).
 
     `clutter=False` leaves the clutter out (for runs that never render, e.g. oracle missions: it only costs
     build time then); the cable's fouling still follows the clutter preset, so the cable looks the same.
     Its memory grows with the route (~180 MB/km compiled); `auvsim.scene.tiles.TiledScene` keeps it flat.
+    `terrain`: already built for this route and scene config (auvsim.scene.shared).
     """
     sc = cfg.scene
-    terrain = build_terrain(route, sc)
+    terrain = build_terrain(route, sc) if terrain is None else terrain
     meshes, profile, hit = cached_cable_meshes(route, terrain, sc, sc.seed, cache_dir)
     src = scene_source(route, cfg, clutter=clutter, cache_dir=cache_dir, terrain=terrain, profile=profile)
     tcs = cable_texcoords(profile, sc, CABLE_TEXTURE_TILE_M)

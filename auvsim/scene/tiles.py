@@ -20,6 +20,7 @@ from auvsim.scene.build import (
 )
 from auvsim.scene.cable import CableProfile, _cap, chunk_bounds, ring_faces, tube_rings
 from auvsim.scene.names import VEHICLE_PREFIX
+from auvsim.scene.terrain import TerrainGrid
 
 # Beyond the far clip plane a tile also holds this much: the lamps sit up to ~1 m from the camera, so a shadow
 # caster between a lamp and a visible point lies within zfar + 1 m of the camera.
@@ -95,10 +96,20 @@ class TiledScene:
     what the whole scene draws; the model is rebuilt when the camera leaves it (`rebuilds`, `rebuild_s`).
     """
 
-    def __init__(self, route: Route, cfg: Config, *, clutter: bool = True, tile_length_m: float | None = None) -> None:
+    def __init__(
+        self,
+        route: Route,
+        cfg: Config,
+        *,
+        clutter: bool = True,
+        tile_length_m: float | None = None,
+        terrain: TerrainGrid | None = None,
+        profile: CableProfile | None = None,
+    ) -> None:
         sc = cfg.scene
         self.cfg = cfg
-        self.src = scene_source(route, cfg, clutter=clutter)
+        # `terrain` / `profile`: already built for this route and scene config (auvsim.scene.shared).
+        self.src = scene_source(route, cfg, clutter=clutter, terrain=terrain, profile=profile)
         self.route, self.terrain, self.profile, self.clutter = (
             route,
             self.src.terrain,

@@ -7,6 +7,7 @@ the measurements. EKF state: [x_enu_m, y_enu_m, heading_bias_rad, dvl_scale_erro
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,14 +33,51 @@ class DriftModel:
         )
 
 
-class TerrainCache:
-    """Bilinear lookup of a terrain callable on cached 0.1 m tiles (the callable is slow per point)."""
+class TileStore:
+    """Terrain tiles that the `TerrainCache`s of one terrain share (the missions of a process on one route).
 
-    def __init__(self, height_fn, tile_m: float = 16.0, res_m: float = 0.1):
+    A tile is a pure function of the terrain, the tile size and the resolution (the key), so a stored tile
+    equals a recomputed one bit for bit; least recently used tiles go beyond `cap` (one is ~0.2 MB).
+    """
+
+    def __init__(self, cap: int = 128) -> None:
+        self.cap = max(1, int(cap))
+        self._tiles: OrderedDict[tuple[float, float, int, int], np.ndarray] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._tiles)
+
+    def get(self, key: tuple[float, float, int, int]) -> np.ndarray | None:
+        tile = self._tiles.get(key)
+        if tile is None:
+            self.misses += 1
+            return None
+        self.hits += 1
+        self._tiles.move_to_end(key)
+        return tile
+
+    def put(self, key: tuple[float, float, int, int], tile: np.ndarray) -> None:
+        tile.flags.writeable = False  # shared by every mission that asks: nobody may change it
+        self._tiles[key] = tile
+        self._tiles.move_to_end(key)
+        while len(self._tiles) > self.cap:
+            self._tiles.popitem(last=False)
+
+
+class TerrainCache:
+    """Bilinear lookup of a terrain callable on cached 0.1 m tiles (the callable is slow per point).
+
+    With a `store`, tiles come from and go to it (shared with other caches of the same terrain callable).
+    """
+
+    def __init__(self, height_fn, tile_m: float = 16.0, res_m: float = 0.1, store: TileStore | None = None):
         self.fn = height_fn
         self.tile_m = tile_m
         self.res_m = res_m
         self.n = round(tile_m / res_m)
+        self.store = store if height_fn is not None else None
         self.tiles: dict[tuple[int, int], np.ndarray] = {}
         # The compiled nav tick's copy: the same tiles in a few fixed slots, filled on a miss (round robin).
         self.slot_keys = np.full((16, 2), np.iinfo(np.int64).min, np.int64)
@@ -47,9 +85,15 @@ class TerrainCache:
         self._next_slot = 0
 
     def _tile_values(self, tx: int, ty: int) -> np.ndarray:
+        key = (float(self.tile_m), float(self.res_m), int(tx), int(ty))
+        if self.store is not None and (hit := self.store.get(key)) is not None:
+            return hit
         g = np.arange(self.n + 1) * self.res_m
         gx, gy = np.meshgrid(tx * self.tile_m + g, ty * self.tile_m + g, indexing="ij")
-        return np.asarray(self.fn(gx, gy), float)
+        tile = np.array(self.fn(gx, gy), float)
+        if self.store is not None:
+            self.store.put(key, tile)
+        return tile
 
     def load_slot(self, tx: int, ty: int) -> None:
         """Put tile (tx, ty) into the next slot for the compiled lookup (from the Python tiles when there)."""

@@ -20,7 +20,7 @@ from auvsim.errors import ConfigError
 from auvsim.types import NavEstimate, TruthState
 from auvsim.vehicle.control import ControlInput, Controller, GuidanceTarget
 from auvsim.vehicle.hydro import FossenHydro, current_for_hydro, etd_factors
-from auvsim.vehicle.navigation import DeadReckoningEKF, DriftModel, NavSensors, TerrainCache
+from auvsim.vehicle.navigation import DeadReckoningEKF, DriftModel, NavSensors, TerrainCache, TileStore
 from auvsim.vehicle.params import VehicleParams, VehicleParamsError
 from auvsim.vehicle.thrusters import ThrusterSet
 
@@ -75,6 +75,7 @@ class VehicleSim:
         prefix: str = "",
         terrain_height_m: Callable | None = None,
         seabed_depth_m: float = 0.0,
+        terrain_tiles: TileStore | None = None,
     ):
         self.model, self.data, self.params = model, data, params
         self.cfg, self.run_cfg, self.rng = vehicle_cfg, run_cfg, rng
@@ -153,7 +154,7 @@ class VehicleSim:
         drift = DriftModel.from_drift(vehicle_cfg.nav_drift_frac, params.sensors.heading_share_of_drift)
         self.sensors = NavSensors(params.sensors, drift, rng)
         self.ekf = DeadReckoningEKF(params.sensors, drift)
-        self.terrain = TerrainCache(terrain_height_m)
+        self.terrain = TerrainCache(terrain_height_m, store=terrain_tiles)
         self.current_mean_enu = tuple(float(c) for c in vehicle_cfg.current_enu_mps)
         if len(self.current_mean_enu) != 3:
             raise ConfigError(f"vehicle.current_enu_mps = {vehicle_cfg.current_enu_mps!r}: expected [east, north, up]")
