@@ -18,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 
 from auvsim.config import Config
 from auvsim.experiments import run_sweep, table3_grid
+from auvsim.experiments.store import ResultStore
 
 FAKE = "test_experiments_fakes:fake_mission"
 
@@ -41,6 +42,23 @@ def machinery() -> None:
     print(f"resume with all {s.skipped} done: {resume:.2f} s, ratio {resume / serial:.2f}")
 
 
+def where_time_went(records: list[dict], wall_s: float, workers: int) -> str:
+    """The runs' own wall time against the pool's: what start-up, hand-over and the idle tail cost."""
+    per_run = sorted(r["wall_time_s"] for r in records if r.get("wall_time_s") is not None)
+    if not per_run or workers < 1:
+        return "no run records"
+    busy = sum(per_run)
+    by_pid: dict[int, float] = {}
+    for r in records:
+        by_pid[r.get("pid", 0)] = by_pid.get(r.get("pid", 0), 0.0) + (r.get("wall_time_s") or 0.0)
+    spread = max(by_pid.values()) - min(by_pid.values()) if len(by_pid) > 1 else 0.0
+    return (
+        f"runs' own wall {busy:.1f} s = {100 * busy / (workers * wall_s):.0f} % of {workers} x wall "
+        f"(the rest: pool start, hand-over, idle tail; a worker's imports fall in its first run); per run median "
+        f"{per_run[len(per_run) // 2]:.2f} s, longest {per_run[-1]:.2f} s; busiest - idlest worker {spread:.1f} s"
+    )
+
+
 def table3_oracle(trials: int, workers: list[int], run_fn: str, planner: str) -> None:
     specs = table3_grid(Config(), trials=trials, detector="oracle", planner=planner)
     walls = {}
@@ -53,6 +71,7 @@ def table3_oracle(trials: int, workers: list[int], run_fn: str, planner: str) ->
                 f"{len(specs)} oracle runs ({planner} planner), {w} worker(s): {walls[w]:.1f} s wall "
                 f"({walls[w] / len(specs):.2f} s wall per run); failed {getattr(summary, 'failed', '?')}"
             )
+            print("  " + where_time_went(ResultStore(Path(d) / f"w{w}").records(), walls[w], w))
     lo, hi = min(workers), max(workers)
     if lo != hi:
         print(f"speed-up {hi} over {lo} worker(s): {walls[lo] / walls[hi]:.2f}x")
