@@ -1,6 +1,7 @@
 """Shared truth: one route/terrain per route and scene config in a process, same results warm or cold."""
 
 import json
+from dataclasses import FrozenInstanceError
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from auvsim.config import load_config
 from auvsim.mission import Mission
 from auvsim.scene import shared
-from auvsim.scene.shared import clear_shared_truth, shared_truth, truth_key
+from auvsim.scene.shared import build_truth, clear_shared_truth, shared_truth, truth_key
 from auvsim.vehicle.navigation import TerrainCache, TileStore
 
 
@@ -72,6 +73,14 @@ def test_shared_arrays_are_read_only(short_route_csv):
 def test_key_follows_the_config_not_the_object(short_route_csv):
     assert truth_key(_cfg(short_route_csv)) == truth_key(_cfg(short_route_csv))
     assert truth_key(_cfg(short_route_csv)) != truth_key(_cfg(short_route_csv, "scene.seed=8"))
+    built = build_truth(_cfg(short_route_csv))  # built alone, it carries its config's key
+    assert built.key == truth_key(_cfg(short_route_csv)) and built is not shared_truth(_cfg(short_route_csv))
+
+
+def test_an_entry_cannot_be_repointed(short_route_csv):
+    t = shared_truth(_cfg(short_route_csv))
+    with pytest.raises(FrozenInstanceError):
+        t.route = None
 
 
 def test_a_mission_on_a_warm_entry_equals_one_on_a_fresh_entry(short_route_csv):

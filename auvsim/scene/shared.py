@@ -73,7 +73,7 @@ def build_truth(cfg: Config, key: str | None = None) -> SharedTruth:
     profile = cable_profile(route, terrain, cfg.scene, cfg.scene.seed)
     _freeze(route.points_enu_m, route.buried_intervals_m, route.arc_m, terrain.z_m)
     _freeze(profile.arc_m, profile.centre_enu_m, profile.surface_z_m, profile.exposure, profile.mound_m, profile.berm_m)
-    return SharedTruth(key or truth_key(cfg), route, terrain, profile, TileStore())
+    return SharedTruth(truth_key(cfg) if key is None else key, route, terrain, profile, TileStore())
 
 
 def shared_truth(cfg: Config) -> SharedTruth:
