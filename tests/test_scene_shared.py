@@ -130,6 +130,8 @@ def test_terrain_caches_sharing_a_store_return_the_same_heights():
     hb = [b(x, y) for x, y in pts]
     assert len(calls) == n_tiles  # the second cache computed no tile
     assert ha == hb == [alone(x, y) for x, y in pts]
+    # ... and they are the terrain's heights (bilinear on 0.1 m tiles of a smooth bed: within a centimetre).
+    assert ha == pytest.approx([float(seabed.height_m(x, y)) for x, y in pts], abs=0.01)
     # The compiled lookup's slots come from the store too.
     b.load_slot(0, 0)
     assert len(calls) == n_tiles or len(calls) == n_tiles + 1
