@@ -136,6 +136,10 @@ def test_terrain_caches_sharing_a_store_return_the_same_heights():
     b.load_slot(0, 0)
     assert len(calls) == n_tiles or len(calls) == n_tiles + 1
     assert np.array_equal(b.slot_tiles[b._next_slot - 1], alone._tile_values(0, 0))
+    # A tile in a slot serves only its own square: tile (1, 0) asked next to a slotted (0, 0) is its own.
+    c = TerrainCache(height, store=store)
+    c.load_slot(0, 0)
+    assert c(20.0, 3.0) == alone(20.0, 3.0) == pytest.approx(float(seabed.height_m(20.0, 3.0)), abs=0.01)
     # A store kept by another resolution never hands over a tile of the wrong grid.
     coarse = TerrainCache(height, res_m=0.5, store=store)
     assert coarse(1.0, 1.0) == TerrainCache(seabed.height_m, res_m=0.5)(1.0, 1.0)
