@@ -238,6 +238,51 @@ def test_eval_detector_resumes_from_its_results_file(tmp_path, capsys):
     assert first["rows"][0]["tp"] >= 0
 
 
+GRID_ARGS = ["eval-detector", "--frames", "2", "--water", "II", "--altitude", "1.5", "--clutter", "none"]
+
+
+@pytest.mark.parametrize("content", ["garbage = [[[\n", '{"rows": 3}', '{"key": "x", "rows": [{"tp": 1}]}', ""])
+def test_eval_detector_refuses_to_overwrite_a_file_that_is_no_grid_of_its_own(tmp_path, capsys, content):
+    out = tmp_path / "notes.json"
+    out.write_text(content)
+    assert main([*GRID_ARGS, "--detector", "oracle", "--out", str(out), *SET]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--out" in err and str(out) in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert out.read_text() == content  # the user's file is untouched
+
+
+def test_eval_detector_refuses_a_grid_file_made_with_other_settings(tmp_path, capsys):
+    out = tmp_path / "grid.json"
+    assert main([*GRID_ARGS, "--detector", "oracle", "--out", str(out), "--json", *SET]) == 0
+    before = out.read_text()
+    capsys.readouterr()
+    assert main([*GRID_ARGS, "--detector", "oracle", "--seed", "5", "--out", str(out), *SET]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "other settings" in err and len(err.splitlines()) == 1
+    assert out.read_text() == before  # the finished grid survives a changed flag
+
+
+@pytest.mark.parametrize(
+    ("flags", "field"),
+    [
+        (["--plot", "recall.txt"], "--plot"),
+        (["--contact-sheet", "sheet.jpg"], "--contact-sheet"),
+        (["--plot", "{blocker}/recall.png"], "{blocker}"),
+        (["--out", "{blocker}/grid.json"], "{blocker}"),
+        (["--out", "{tmp}"], "--out"),
+    ],
+)
+def test_eval_detector_rejects_unwritable_outputs_before_rendering(tmp_path, capsys, monkeypatch, flags, field):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")  # a file where a folder is needed: no path under it can be created, even as root
+    fill = {"blocker": str(blocker), "tmp": str(tmp_path)}
+    monkeypatch.setattr(ev, "_run_cell", lambda *a, **k: pytest.fail("rendered before the output was checked"))
+    flags = [f.format(**fill) for f in flags]
+    assert main([*GRID_ARGS, "--detector", "oracle", *flags, *SET]) == 2
+    err = capsys.readouterr().err.strip()
+    assert field.format(**fill) in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
 @pytest.mark.parametrize(
     ("flags", "field"),
     [

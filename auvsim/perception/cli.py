@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
-from auvsim.cli import command, print_table
+from auvsim.cli import command, figure_path, print_table
 from auvsim.config import Config, check_detector_kind
 from auvsim.errors import UserError
 
@@ -41,14 +42,36 @@ def _args(p: argparse.ArgumentParser) -> None:
         help="distance since the last position fix, drawn per frame in [0, M] (navigation drift; default 1000)",
     )
     p.add_argument(
-        "--plot", metavar="FILE.png", help="figure: recall and precision vs altitude, a curve per water type"
+        "--plot",
+        metavar="FILE.png",
+        type=figure_path,
+        help="figure: recall and precision vs altitude, a curve per water type",
     )
     p.add_argument("--out", metavar="FILE.json", help="keep finished cells here (atomic); a rerun resumes from it")
     p.add_argument(
         "--contact-sheet",
         metavar="FILE.png",
+        type=_png_path,
         help="instead of the grid: 16 captioned frames across water, clutter, altitude and burial, detection drawn",
     )
+
+
+def _png_path(text: str) -> str:
+    """argparse type of the contact sheet's path: it is always written as PNG."""
+    if not text.lower().endswith(".png"):
+        raise argparse.ArgumentTypeError(f"{text!r}: the contact sheet is a PNG; expected a FILE.png path")
+    return text
+
+
+def _prepare_outputs(args: argparse.Namespace) -> None:
+    """Create the output files' folders now, so a path that cannot be written fails before any frame renders."""
+    for flag, value in (("--out", args.out), ("--plot", args.plot), ("--contact-sheet", args.contact_sheet)):
+        if not value:
+            continue
+        path = Path(value)
+        if path.is_dir():
+            raise UserError(f"{flag} {value!r}: is a folder; expected a file path")
+        path.parent.mkdir(parents=True, exist_ok=True)  # an OSError here is one line, exit 2 (cli.main)
 
 
 def _parse_paths(text: str) -> tuple[int, ...]:
@@ -108,6 +131,7 @@ def _eval(args: argparse.Namespace, cfg: Config) -> int:
         paths=_parse_paths(args.paths),
         nav_distance_m=args.nav_distance,
     )
+    _prepare_outputs(args)
     if args.contact_sheet:
         from auvsim.perception.contact_sheet import write_contact_sheet
 

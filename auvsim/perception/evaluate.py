@@ -585,14 +585,7 @@ def evaluate_detector(
     intr = Intrinsics.from_config(cfg.camera)
     nav_model = NavErrorModel.from_config(cfg, spec.nav_distance_m)
     key = spec.key(cfg)
-    done: dict[str, dict[str, Any]] = {}
-    if out_path is not None and Path(out_path).is_file():
-        try:
-            prev = json.loads(Path(out_path).read_text())
-            if prev.get("key") == key:
-                done = {_cell_id(r): r for r in prev.get("rows", [])}
-        except (OSError, json.JSONDecodeError):
-            done = {}
+    done = _resumable_cells(out_path, key)
     rows: list[dict[str, Any]] = []
     routes = _routes(cfg, spec)
 
@@ -642,6 +635,39 @@ def evaluate_detector(
         if out_path is not None:
             atomic_write_text(out_path, json.dumps(_clean(result()), indent=1) + "\n")
     return result()
+
+
+def _resumable_cells(out_path: str | Path | None, key: str) -> dict[str, dict[str, Any]]:
+    """The finished cells an existing `out_path` grid file holds for `key`.
+
+    A file that is no grid of this command, or one made with other settings, is refused rather than
+    overwritten: either would silently destroy finished work (a mistyped --out, or a changed flag).
+    """
+    if out_path is None or not Path(out_path).exists():
+        return {}
+    path = Path(out_path)
+    if path.is_dir():
+        raise UserError(f"--out {str(path)!r}: is a folder; expected a .json grid file")
+    try:
+        prev = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        prev = None
+    if not (isinstance(prev, dict) and isinstance(prev.get("key"), str) and isinstance(prev.get("rows"), list)):
+        raise UserError(
+            f"--out {str(path)!r}: exists and is not an eval-detector grid file (JSON with key and rows); "
+            "choose another file or delete it"
+        )
+    if prev["key"] != key:
+        raise UserError(
+            f"--out {str(path)!r}: holds a grid made with other settings (detector, frames, water, altitude, "
+            "clutter, paths, seed, nav distance or config); rerun with those, choose another file or delete it"
+        )
+    try:
+        return {_cell_id(r): r for r in prev["rows"]}
+    except (KeyError, TypeError, ValueError):
+        raise UserError(
+            f"--out {str(path)!r}: damaged grid file (a row lacks water, altitude_m or clutter); delete it and rerun"
+        ) from None
 
 
 def cable_snr(rgb: np.ndarray, mask: np.ndarray) -> float:
