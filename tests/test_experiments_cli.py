@@ -76,6 +76,8 @@ def test_sweep_and_robustness_commands(tmp_path, capsys):
         (["experiment", "table3", "--paths", "1,9"], "--paths"),
         (["experiment", "table3", "--run-fn", "no_such_module:f"], "--run-fn"),
         (["experiment", "table3", "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1"], "--scheduler"),
+        (["experiment", "table3", "--scheduler", "local", "--connect-timeout", "-1"], "--connect-timeout"),
+        (["experiment", "table3", "--connect-timeout", "nan"], "--connect-timeout"),
         (["experiment", "sweep", "--grid", "/nonexistent.toml"], "--grid"),
         (["experiment", "report", "/nonexistent-dir"], "no runs/ folder"),
         (["experiment"], "required"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
 import shlex
 import sys
 from pathlib import Path
@@ -53,6 +54,16 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _positive_seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a time in seconds > 0")
+    return v
+
+
 def _workers(text: str) -> int:
     try:
         v = int(text)
@@ -81,7 +92,13 @@ def _exec_args(p: argparse.ArgumentParser) -> None:
         help="Dask scheduler address, e.g. tcp://10.0.0.5:8786, or 'local': a Dask LocalCluster of --workers "
         "processes here (they die with this process)",
     )
-    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S", help="Dask scheduler connect timeout")
+    p.add_argument(
+        "--connect-timeout",
+        type=_positive_seconds,
+        default=10.0,
+        metavar="S",
+        help="Dask scheduler connect timeout in seconds (default 10)",
+    )
     p.add_argument("--run-fn", default=DEFAULT_RUN_FN, metavar="MODULE:FUNC", help="mission function to call")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-retry-failed", action="store_true", help="keep failed runs failed instead of retrying")
