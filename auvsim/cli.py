@@ -112,7 +112,9 @@ def _route_file_row(cfg: Config) -> list[dict[str, Any]]:
 @command("routes", "measured properties of the five reference routes (Tables I/II) or of route.file", _routes_args)
 def _routes(args: argparse.Namespace, cfg: Config) -> int:
     from auvsim.routes import route_table
+    from auvsim.routes.io import check_reference_route_knobs
 
+    check_reference_route_knobs(cfg.route)
     rows = _route_file_row(cfg) if cfg.route.file else route_table(cfg.route.seed, cfg.route.bend_radius_m)
     if args.plot:
         from auvsim.plots import plot_routes

@@ -183,3 +183,35 @@ def test_small_wiggle_back_along_the_axis_is_tolerated(tmp_path):
     assert load_route_file(_csv(tmp_path, ok)).length_m > 200
     with pytest.raises(RouteError, match="turns back"):
         load_route_file(_csv(tmp_path, "x,y\n0,0\n100,0\n94,1\n200,1\n"))  # 6 m back, over 2 % of 200 m
+
+
+@pytest.mark.parametrize(
+    "setting",
+    [
+        "route.crs=EPSG:32630",
+        "route.burial_intervals_m=[[10, 20]]",
+        "route.depth_m=15",
+        "route.initial_uncertainty_m=5",
+    ],
+)
+def test_custom_route_knobs_without_a_route_file_are_refused(capsys, setting):
+    # A reference path ignores them: without the error the default path would run as if it were the user's route.
+    from auvsim.cli import main
+
+    for cmd in (["routes"], ["run", "--no-progress"]):
+        assert main([*cmd, "--set", setting]) == 2
+        err = capsys.readouterr().err.strip()
+        name = setting.split("=")[0]
+        assert f"{name} = " in err and "route.file" in err and len(err.splitlines()) == 1
+
+
+def test_custom_route_knobs_apply_with_a_route_file(tmp_path):
+    from auvsim.config import load_config
+    from auvsim.routes.io import route_from_config
+
+    p = tmp_path / "r.csv"
+    p.write_text("x,y\n0,0\n40,0\n")
+    cfg = load_config(None, [f"route.file={p}", "route.depth_m=15", "route.burial_intervals_m=[[10, 20]]"])
+    route = route_from_config(cfg.route)
+    assert route.depth_m == 15
+    assert route_from_config(load_config(None, ["route.path=1"]).route).path_id == 1

@@ -281,6 +281,28 @@ def load_route_file(
     )
 
 
+# RouteConfig knobs that only a route file reads.
+CUSTOM_ROUTE_KNOBS = ("crs", "burial_intervals_m", "depth_m", "initial_uncertainty_m")
+
+
+def check_reference_route_knobs(cfg: RouteConfig) -> None:
+    """Refuse custom-route knobs set without route.file: a reference path ignores them.
+
+    A value left set would silently change nothing: a user who forgot route.file would run the default
+    reference path believing it to be their own route.
+    """
+    if cfg.file:
+        return
+    default = RouteConfig()
+    for name in CUSTOM_ROUTE_KNOBS:
+        value = getattr(cfg, name)
+        if value != getattr(default, name):
+            raise RouteError(
+                f"route.{name} = {value!r}: applies to a custom route only, and route.file is empty; "
+                f"set route.file too, or leave route.{name} at {getattr(default, name)!r} for reference path {cfg.path}"
+            )
+
+
 def route_from_config(cfg: RouteConfig) -> Route:
     """The reference route `cfg.path`, or the user's route file when `cfg.file` is set."""
     if cfg.file:
@@ -293,4 +315,5 @@ def route_from_config(cfg: RouteConfig) -> Route:
             seed=cfg.seed,
             crs=cfg.crs,
         )
+    check_reference_route_knobs(cfg)
     return reference_route(cfg.path, cfg.seed, cfg.bend_radius_m, cfg.sample_spacing_m)
