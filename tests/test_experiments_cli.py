@@ -80,10 +80,13 @@ def test_sweep_and_robustness_commands(tmp_path, capsys):
         (["experiment", "table3", "--connect-timeout", "nan"], "--connect-timeout"),
         (["experiment", "sweep", "--grid", "/nonexistent.toml"], "--grid"),
         (["experiment", "report", "/nonexistent-dir"], "no runs/ folder"),
+        (["experiment", "report", "{tmp}/empty"], "no run records"),
         (["experiment"], "required"),
     ],
 )
 def test_user_errors_are_one_line_exit_2(tmp_path, capsys, argv, needle):
+    (tmp_path / "empty" / "runs" / "path1-high-t0-paper-oracle-0123").mkdir(parents=True)  # run folders, no records
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     assert main([*argv, "--out", str(tmp_path / "o")] if argv[1:2] == ["table3"] else argv) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1

@@ -293,6 +293,10 @@ def _experiment(args: argparse.Namespace, cfg: Config) -> int:
         out = Path(args.dir)
         if not (out / "runs").is_dir():
             raise UserError(f"report {str(out)!r}: no runs/ folder there; expected the --out folder of a sweep")
+        if not any((out / "runs").glob("*.json")):  # e.g. a folder of `auvsim run` run folders
+            raise UserError(
+                f"report {str(out)!r}: no run records (runs/*.json) there; expected the --out folder of a sweep"
+            )
         with OutputFolder(out, existing="resume", flag="report"):  # a sweep writing there would race the report
             report = build_report(out, figures=not args.no_figures)
             _ablation_report(out, report)
