@@ -166,6 +166,12 @@ def test_main_prints_a_table_and_json(capsys):
     assert out["params"]["submerged_weight_npm"] == pytest.approx(CABLE_TYPES["light20"].submerged_weight_npm)
 
 
+def test_main_refuses_settings_outside_the_mapper_section(capsys):
+    assert main(["--set", "route.path=3"]) == 2  # it would be ignored: the table covers every route
+    err = capsys.readouterr().err.strip()
+    assert "'route.path=3'" in err and "mapper." in err and len(err.splitlines()) == 1
+
+
 @pytest.mark.parametrize(
     ("setting", "field"),
     [

@@ -51,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = ap.parse_args(argv)
     try:
+        other = [s for s in args.set if not s.strip().startswith("mapper.")]
+        if other:  # any other section would be accepted and change nothing in this table
+            raise ConfigError(f"--set {other[0]!r}: this table reads mapper.KEY=VALUE settings only")
         cfg = load_config(None, args.set).mapper
         rows = dominance_table(cfg)
         g = growth_params(cfg)
