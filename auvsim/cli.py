@@ -69,7 +69,8 @@ def _fmt(v: Any) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
     if isinstance(v, float):
-        return f"{v:.4g}" if abs(v) < 1e-3 and v != 0 else f"{v:.2f}"
+        # Two decimals would print a 2.5 mrad heading bias or a 4 % share as 0.00 / 0.04: keep 3 digits there.
+        return f"{v:.3g}" if abs(v) < 0.1 and v != 0 else f"{v:.2f}"
     return str(v)
 
 

@@ -140,3 +140,11 @@ def test_table_shows_undefined_values_alike_computed_or_resumed(capsys):
     print_table([{"precision": float("nan"), "recall": 0.5}, {"precision": None, "recall": 0.25}])
     lines = capsys.readouterr().out.splitlines()
     assert [line.split() for line in lines[1:]] == [["-", "0.50"], ["-", "0.25"]]
+
+
+def test_table_keeps_small_values_readable(capsys):
+    from auvsim.cli import print_table
+
+    print_table([{"nav_heading_bias_rad": 0.0025256, "fpr": 0.04, "eff": 0.8279, "zero": 0.0}])
+    row = capsys.readouterr().out.splitlines()[1].split()
+    assert row == ["0.00253", "0.04", "0.83", "0.00"]  # a 2.5 mrad bias printed as 0.00 read as no bias
