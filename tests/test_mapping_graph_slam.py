@@ -318,14 +318,18 @@ def _stream(prior: PriorMap, cfg: MapperConfig, points, chain_ahead: int, monkey
         (600.0, [(100.0, 1.0), (101.0, 1.0), (350.0, 2.0), (351.0, 2.0)], 20.0),
     ],
 )
-def test_the_lazily_built_chain_gives_the_whole_chains_posterior(monkeypatch, length_m, points, correlation_m):
+@pytest.mark.parametrize("registration", ["pinned", "rigid"])
+def test_the_lazily_built_chain_gives_the_whole_chains_posterior(
+    monkeypatch, length_m, points, correlation_m, registration
+):
     """The tail beyond the built stations is summarised exactly (one factor and its conditional mean): the same
     mean and bounds as building every station, to rounding. The prior's last point is 3x less certain, so a
-    tail summary that took the wrong station's variance would show."""
+    tail summary that took the wrong station's variance would show. Rigid: the tail also carries the prior's
+    estimated rotation (a sloped prior, so the along shift acts too)."""
     sigma = np.full(int(length_m) + 1, 3.0)
     sigma[-1] = 9.0
-    prior = _prior(length_m, sigma)
-    cfg = _cfg(prior_correlation_m=correlation_m)
+    prior = _prior(length_m, sigma, slope=0.0 if registration == "pinned" else 0.02)
+    cfg = _cfg(prior_correlation_m=correlation_m, prior_registration=registration)
     lazy_m, lazy = _stream(prior, cfg, points, 200, monkeypatch)
     whole_m, whole = _stream(prior, cfg, points, 10**6, monkeypatch)
     assert lazy_m.n_built < lazy_m.n_nodes == whole_m.n_built
@@ -335,3 +339,79 @@ def test_the_lazily_built_chain_gives_the_whole_chains_posterior(monkeypatch, le
     assert abs(whole.world_mean_m[-1]) > 0.5  # the tail moved with the observations: the check has something to see
     # The batch re-solve of the same (lazy) graph, tail summary included, gives the same map.
     np.testing.assert_allclose(lazy_m.batch_solve()[0], lazy.world_mean_m, rtol=0, atol=1e-6)
+
+
+# --- the prior's rigid registration (prior_registration = rigid) ---------------------------------------------
+
+
+def _meander_prior(truth_fn, length_m: float, local_sigma_m: float = 0.3, rotation_sigma_rad: float = 0.02) -> PriorMap:
+    """A prior whose stated error is a 5 m offset, a rotation and a small local shape error (0.3 m over 10 m)."""
+    x = np.arange(0.0, length_m + 1e-9, 1.0)
+    pts = np.column_stack([x, truth_fn(x)])
+    n = len(x)
+    sig = float(np.hypot(5.0, local_sigma_m))
+    return PriorMap(
+        pts,
+        np.full(n, sig),
+        CableFrame((0.0, 0.0), 0.0),
+        "high",
+        0.0,
+        3.0 * sig,
+        offset_sigma_m=5.0,
+        local_sigma_m=np.full(n, local_sigma_m),
+        correlation_m=10.0,
+        rotation_sigma_rad=rotation_sigma_rad,
+        shape_sigma_m=np.full(n, local_sigma_m),
+        shape_correlation_m=10.0,
+    )
+
+
+def _map_stretch(prior: PriorMap, truth_fn, registration: str, seen_m: tuple[float, float]) -> CableMapper:
+    m = CableMapper(prior, _cfg(prior_registration=registration, heading_from_data=False))
+    for k, x in enumerate(np.arange(*seen_m, 0.5)):
+        _see(m, float(x), float(truth_fn(x)), dist=float(k) * 0.5, nav_sigma=0.02)
+    return m
+
+
+@pytest.mark.parametrize(
+    ("kind", "truth_shift_m", "truth_rotation_rad"),
+    [("along", 2.5, 0.0), ("rotation", 0.0, 0.012)],
+)
+def test_a_rigidly_misregistered_prior_is_registered_and_predicts_the_unseen_cable(
+    kind, truth_shift_m, truth_rotation_rad
+):
+    """A meandering cable (3 m, 40 m wavelength) whose prior is its own shape moved 2.5 m along, or rotated
+    12 mrad about the prior's centre: seen over 30-130 m, the rigid model learns the shift (or rotation) and
+    its map of the unseen 170-270 m is 2x (shift: 0.38 vs 0.84 m RMS) to 4x (rotation: 0.46 vs 2.13 m) better
+    than the pinned one's, which can only offset the prior."""
+    length = 300.0
+
+    def prior_fn(x):
+        return 3.0 * np.sin(2.0 * np.pi * x / 40.0)
+
+    def truth_fn(x):
+        xs = np.asarray(x, float) - truth_shift_m
+        return prior_fn(xs) + 4.0 + truth_rotation_rad * (xs - 0.5 * length)
+
+    prior = _meander_prior(prior_fn, length)
+    err = {}
+    for reg in ("pinned", "rigid"):
+        m = _map_stretch(prior, truth_fn, reg, (30.0, 130.0))
+        ahead = (m.along_m >= 170.0) & (m.along_m <= 270.0)
+        err[reg] = float(np.sqrt(np.mean((m.posterior().world_mean_m[ahead] - truth_fn(m.along_m[ahead])) ** 2)))
+        if reg == "rigid":
+            shift, rotation = m._rigid_est
+            # First order in the shift (p(a - da) ~ p - p' da): 2.5 m is 22 deg of the meander's phase, ~10 % low.
+            assert shift == pytest.approx(truth_shift_m, abs=0.35)
+            # The vehicle's drift-rate variable explains part of a ramp over the seen 100 m too (0.5 %/m prior).
+            assert rotation == pytest.approx(truth_rotation_rad, abs=0.004)
+    assert err["rigid"] < 0.5
+    assert err["pinned"] > 2.0 * err["rigid"]
+
+
+def test_pinned_registration_is_the_default_without_bias_states_and_rigid_with_them():
+    prior = _prior(50.0, 3.0)
+    assert not CableMapper(prior, _cfg())._rigid
+    assert CableMapper(prior, _cfg(nav_bias_states="heading"))._rigid
+    assert not CableMapper(prior, _cfg(nav_bias_states="heading", prior_registration="pinned"))._rigid
+    assert CableMapper(prior, _cfg(prior_registration="rigid"))._rigid

@@ -309,3 +309,51 @@ def test_a_station_seen_from_a_later_pose_is_as_uncertain_as_the_random_walk_tra
     assert walk_m2 == pytest.approx(DRIFT_FRAC**2 * sight_m, rel=0.02)
     # Between the sightings: it grows by f**2 * 300 m, i.e. a sigma of f * sqrt(300 m) = 8.7 cm.
     assert np.sqrt(var_m2[1] - var_m2[0]) == pytest.approx(DRIFT_FRAC * np.sqrt(300.0), rel=0.02)
+
+
+def _displaced_prior_trial(
+    seed: int, sets: tuple[str, ...] = (), end_arc_m: float | None = None
+) -> tuple[float, float, float]:
+    """(true, estimated, 1-sigma) heading bias [rad] of one tracking run over a displaced, rotated path-3 prior.
+
+    The prior is the paper model at level high (70 m lateral offset, rotation uniform in +-26 mrad, shape
+    error <= 1 m), one trial per seed; the heading bias and DVL scale are drawn from their priors (the
+    vehicle model's split of 0.5 % drift), the stream dead-reckons them (track rotated and scaled about
+    the start, camera vectors turned by the bias).
+    """
+    from auvsim.routes import make_prior, reference_route
+    from auvsim.testing.synthetic import tracking_stream
+
+    cfg = load_config(
+        None,
+        ["planner.kind=improved", "displacement.level=high", f"displacement.trial={seed}"]
+        + ["mapper.nav_bias_states=heading", *sets],
+    )
+    route = reference_route(3, 0)
+    prior = make_prior(route, cfg.displacement, seed=0)
+    rng = np.random.default_rng([seed, 7])
+    sigma_b, sigma_s = bias_prior_sigmas(cfg.mapper.nav_drift_frac, cfg.mapper.nav_heading_share)
+    b, s = float(rng.normal(0.0, sigma_b)), float(rng.normal(0.0, sigma_s))
+    stream = tracking_stream(route, rng, heading_bias_rad=b, scale_error=s, initial_sigma_m=0.5, end_arc_m=end_arc_m)
+    m = CableMapper(prior, cfg.mapper)
+    for fr in stream:
+        if fr.observation is not None:
+            m.add_observation(fr.observation, fr.nav)
+        m.update(fr.nav)
+    beta, sigma = m.nav_bias
+    return b, float(beta[0]), float(sigma[0])
+
+
+@pytest.mark.slow
+def test_the_heading_bias_sigma_is_calibrated_over_displaced_rotated_priors():
+    # Over 12 trials (each its own prior rotation, offset side and bias draw) the error of the estimate stays
+    # within 2 reported sigmas in ~95 % of them; the pinned registration of the code before (prior rotation
+    # read as heading bias, camera vectors taken as unbiased) managed 2-4 of 8 on this stream.
+    z = []
+    for seed in range(12):
+        b, est, sig = _displaced_prior_trial(seed)
+        z.append((est - b) / sig)
+    z = np.abs(np.array(z))
+    print("|z| per trial:", z.round(2))
+    assert np.mean(z <= 2.0) >= 10 / 12, z.round(2)
+    assert np.mean(z <= 1.0) >= 5 / 12, z.round(2)  # not calibrated by a sigma inflated past usefulness

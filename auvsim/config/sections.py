@@ -206,7 +206,10 @@ class SceneConfig:
         4.0, lo=0.5, hi=100.0, doc="ripple / scour geometry is one geom per tile this wide, culled near the camera"
     )
     relief_max_triangles: int = knob(
-        4_000_000, lo=0, hi=50_000_000, doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)"
+        4_000_000,
+        lo=0,
+        hi=50_000_000,
+        doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)",
     )
     cable_fouling: float = knob(
         -1.0, lo=-1.0, hi=1.0, doc="share of the cable surface under biofouling (1 = fully fouled); -1 = preset"
@@ -483,6 +486,33 @@ class MapperConfig:
         hi=1.0,
         doc="with nav_bias_states: share of the nav_drift_frac variance the bias priors give the heading bias "
         "(prior 1-sigma nav_drift_frac * sqrt(share) rad), the rest the DVL scale factor (models/auv.json: 0.5)",
+    )
+    prior_registration: str = knob(
+        "auto",
+        choices=("auto", "pinned", "rigid"),
+        doc="switch (pinned, the paper: the prior's stations are the correspondence, its error a lateral offset "
+        "and a local error): rigid = the prior's along shift and rotation are shared graph variables beside its "
+        "lateral offset (a survey misregistered as a whole: along 1-sigma prior_along_sigma_frac x the prior's "
+        "lateral 1-sigma, rotation the prior's stated 1-sigma), the local error then its shape error only; "
+        "auto = rigid with nav_bias_states, pinned without; exists because a displaced, rotated prior is shifted "
+        "along (rotation x lateral offset: up to 1.8 m on path 3 high) and rotated (+-26 mrad), and the pinned "
+        "model reads both as the vehicle's heading bias with false certainty (experiments/results/nav-bias)",
+    )
+    prior_along_sigma_frac: float = knob(
+        1.0,
+        lo=1e-6,
+        hi=100.0,
+        doc="with prior_registration rigid: the along shift's prior 1-sigma as a fraction of the prior's median "
+        "lateral 1-sigma (1 = an isotropic survey position error)",
+    )
+    prior_rotation_sigma_frac: float = knob(
+        0.0,
+        lo=0.0,
+        hi=100.0,
+        doc="with prior_registration rigid, for a prior that states no rotation error: the rotation's prior "
+        "1-sigma [rad] as this fraction of (median lateral 1-sigma / half the prior's along length), i.e. a "
+        "rotation moving the ends by that many sigmas; 0 = none beyond the prior's stated local error (which "
+        "then already holds it)",
     )
     correlated_prior: bool = knob(
         True,

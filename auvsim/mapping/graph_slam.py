@@ -235,8 +235,12 @@ class CableMapper:
         self.shared_sigma_m, self.local_var_m2, self.prior_correlation_m = _prior_error_split(
             prior, self.cfg, self.prior_sigma_m, self.along_m
         )
+        reg = self.cfg.prior_registration
+        self._rigid = reg == "rigid" or (reg == "auto" and self.cfg.nav_bias_states != "off")
+        if self._rigid:
+            self._init_rigid(prior)
         if self.cfg.prior_error_model == "prior_map":
-            self.prior_sigma_m = np.sqrt(self.shared_sigma_m**2 + self.local_var_m2)
+            self.prior_sigma_m = np.sqrt(self.shared_sigma_m**2 + self.local_var_m2 + self._rigid_var_m2())
         # Unary + chain precisions form a discrete Ornstein-Uhlenbeck prior on the local survey error
         # with correlation length `prior_correlation_m`: a shorter one would let hundreds of nodes
         # average their priors into a falsely certain map. The unary is chosen so the stationary
@@ -284,6 +288,13 @@ class CableMapper:
             )
         )
         values.insert(b_key, np.zeros(2))
+        self._rigid_est = (0.0, 0.0)  # (along shift [m], rotation [rad]) of the prior, with prior_registration rigid
+        self._var_rot = self._rotation_sigma_rad**2 if self._rigid else 0.0
+        if self._rigid:
+            # Key char t sorts between s and u: the delta-vector positions read below stay as they are.
+            sig = np.array([self._along_sigma_m, self._rotation_sigma_rad])  # (along shift [m], rotation [rad])
+            graph.add(gtsam.PriorFactorPoint2(_sym("t", 0), np.zeros(2), gtsam.noiseModel.Diagonal.Sigmas(sig)))
+            values.insert(_sym("t", 0), np.zeros(2))
         self._bias_mode = self.cfg.nav_bias_states
         self._beta = np.zeros(2)  # estimated (heading bias [rad], DVL scale [-]); see nav_bias.py
         self._beta_sigma: np.ndarray | None = bias_prior_sigmas(self.cfg.nav_drift_frac, self.cfg.nav_heading_share)
@@ -303,6 +314,7 @@ class CableMapper:
         # eliminating a prior-only tail leaves; see `_tail_messages`). A graph of the whole route made
         # every update and every read of the estimate O(N) (10 km: ~100 ms per update).
         self._pts = np.column_stack([self.along_m, self.prior_normal_m])
+        self._prior_slope = np.gradient(self.prior_normal_m, h)  # d(normal)/d(along) of the prior per station
         self._unary_sigma_m = np.broadcast_to(np.asarray(unary_sigma, float), (n,)).copy()
         self._chain_sigma_m = float(chain_sigma)
         self._tail_msg_prec, self._tail_gain = _tail_messages(self._unary_sigma_m**2, self._chain_sigma_m**2)
@@ -337,6 +349,48 @@ class CableMapper:
         self._refresh_absolute()
         self._posterior = self._make_posterior(None, 0.0)
 
+    def _init_rigid(self, prior: PriorMap) -> None:
+        """The prior's rigid misregistration (``prior_registration`` rigid): along shift and rotation sigmas.
+
+        Where the prior states its rotation (`PriorMap.rotation_sigma_rad`) the local error is its stated
+        shape error (the rotation no longer hides in it); otherwise the rotation sigma comes from
+        ``prior_rotation_sigma_frac`` (default 0: a prior that states only a local error claims its rotation
+        lies within it) and the local error stays as stated (a rotation then counted twice: wide, not tight).
+        """
+        cfg = self.cfg
+        median_sigma = float(np.median(self.prior_sigma_m))
+        self._along_sigma_m = max(cfg.prior_along_sigma_frac * median_sigma, _PIN_SIGMA_M)
+        half = max(0.5 * float(self.along_m[-1] - self.along_m[0]), self.h_m)
+        stated = (
+            cfg.prior_error_model == "prior_map"
+            and cfg.correlated_prior
+            and prior.rotation_sigma_rad is not None
+            and prior.shape_sigma_m is not None
+        )
+        if stated:
+            self._rotation_sigma_rad = max(float(prior.rotation_sigma_rad), 1e-9)
+            a = prior.frame.to_cable(prior.points_enu_m)[:, 0]
+            order = np.argsort(a)
+            shape = np.interp(self.along_m, a[order], np.asarray(prior.shape_sigma_m, float)[order])
+            self.local_var_m2 = np.maximum(shape**2, _MIN_VAR_M2)
+            if prior.shape_correlation_m:
+                self.prior_correlation_m = max(float(prior.shape_correlation_m), 1e-3)
+        else:
+            self._rotation_sigma_rad = max(cfg.prior_rotation_sigma_frac * median_sigma / half, 1e-9)
+        # A rotation phi about the prior's centre (a_c, p_c) moves station i's normal by phi * (a_i - a_c) and
+        # its point along by -phi * (p_i - p_c), which the slope p'_i turns into normal: phi * g_i in all.
+        slope = np.gradient(self.prior_normal_m, self.h_m)
+        a_c, p_c = float(np.mean(self.along_m)), float(np.mean(self.prior_normal_m))
+        self._rot_lever_m = (self.along_m - a_c) + slope * (self.prior_normal_m - p_c)
+
+    def _rigid_var_m2(self) -> np.ndarray | float:
+        """Prior variance the rotation adds per station (0 when pinned)."""
+        return (self._rotation_sigma_rad * self._rot_lever_m) ** 2 if self._rigid else 0.0
+
+    def _rigid_part_m(self, along_shift_m: float, rotation_rad: float) -> np.ndarray:
+        """Normal shift per station of the prior moved along by `along_shift_m` and rotated by `rotation_rad`."""
+        return -self._prior_slope * along_shift_m + rotation_rad * self._rot_lever_m
+
     # ----------------------------------------------------------------------------------------
     def _add(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, remove: list[int] | None = None):
         res = self.isam.update(graph, values, remove) if remove else self.isam.update(graph, values)
@@ -358,6 +412,9 @@ class CableMapper:
         if self._tail_all_index is not None:
             self.all_factors.remove(self._tail_all_index)
         s_key, pts = _sym("s", 0), self._pts
+        if self._rigid:
+            self._extend_chain_rigid(upto, graph, values, remove)
+            return
         for i in range(self.n_built, upto):
             graph.add(
                 gtsam.BetweenFactorPoint2(
@@ -392,13 +449,70 @@ class CableMapper:
         self._tail_all_index = int(self.all_factors.size()) - 1 if has_tail else None
         self.n_built = upto
 
-    def _with_tail(self, built_normal_m: np.ndarray, s_normal_m: float) -> np.ndarray:
-        """Normal mean at every station from the built nodes' and the offset's estimate (tail: its conditional mean)."""
+    def _extend_chain_rigid(self, upto: int, graph, values, remove: list[int]) -> None:
+        """`_extend_chain` with the prior's along shift and rotation as variables (``prior_registration`` rigid).
+
+        The nodes stay at their stations (along pinned absolutely); the prior says the cable's normal at
+        station ``a_i`` is the prior's there after the lateral offset dn (s0's normal), the along shift da and
+        the rotation phi (t0 = (da, phi)): ``p(a_i - da) + dn + phi g_i ~ p_i - p'_i da + dn + phi g_i``, so
+        the local error is ``u_i = y_i - dn - p_i + p'_i da - phi g_i`` and the unary, chain (dn cancels) and
+        tail factors act on it (linear in c_i, s0, t0; exact at a zero linearisation point). Pinning each
+        node's along to a free shared along instead leaves that variable's weak prior as the small
+        difference of 1 mm pins: GTSAM then finds the system indeterminate.
+        """
+        s_key, t_key, pts, slope, lever = _sym("s", 0), _sym("t", 0), self._pts, self._prior_slope, self._rot_lever_m
+        eye = np.eye(2)
+
+        def lin(*keys: int) -> gtsam.Values:
+            v = gtsam.Values()
+            for key in keys:
+                v.insert(key, np.zeros(2))
+            return v
+
+        def unary(i: int, sig: np.ndarray) -> gtsam.LinearContainerFactor:
+            a_s = np.array([[0.0, 0.0], [0.0, -1.0]])
+            a_t = np.array([[0.0, 0.0], [slope[i], -lever[i]]])
+            jf = gtsam.JacobianFactor(
+                _sym("c", i), eye, s_key, a_s, t_key, a_t, pts[i], gtsam.noiseModel.Diagonal.Sigmas(sig)
+            )
+            return gtsam.LinearContainerFactor(jf, lin(_sym("c", i), s_key, t_key))
+
+        for i in range(self.n_built, upto):
+            graph.add(unary(i, np.array([_PIN_SIGMA_M, self._unary_sigma_m[i]])))
+            values.insert(_sym("c", i), pts[i])
+            if i > 0:
+                keys = (_sym("c", i - 1), _sym("c", i), t_key)
+                a_t = np.array([[0.0, 0.0], [slope[i] - slope[i - 1], -(lever[i] - lever[i - 1])]])
+                noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([_PIN_SIGMA_M, self._chain_sigma_m]))
+                jf = gtsam.JacobianFactor(keys[0], -eye, keys[1], eye, t_key, a_t, pts[i] - pts[i - 1], noise)
+                graph.add(gtsam.LinearContainerFactor(jf, lin(*keys)))
+            if (i + 1) % _BUILD_CHUNK_NODES == 0 and i + 1 < upto:
+                self._add(graph, values, remove)
+                graph, values, remove = gtsam.NonlinearFactorGraph(), gtsam.Values(), []
+        m = upto - 1
+        has_tail = upto < self.n_nodes
+        if has_tail:
+            graph.add(unary(m, 1.0 / np.sqrt([self._tail_msg_prec_along[m], self._tail_msg_prec[m]])))
+        res = self._add(graph, values, remove)
+        self._tail_isam_index = int(res.getNewFactorsIndices()[-1]) if has_tail else None
+        self._tail_all_index = int(self.all_factors.size()) - 1 if has_tail else None
+        self.n_built = upto
+
+    def _with_tail(
+        self, built_normal_m: np.ndarray, s_normal_m: float, rigid_m: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Normal mean at every station from the built nodes' and the offset's estimate (tail: its conditional mean).
+
+        `rigid_m`: the normal shift per station of the prior's estimated along shift and rotation (rigid).
+        """
         nb = len(built_normal_m)
         mean = self.prior_normal_m.copy()
         mean[:nb] = built_normal_m
         if nb < self.n_nodes:
             u_m = built_normal_m[-1] - s_normal_m - self.prior_normal_m[nb - 1]  # local error at the last node
+            if rigid_m is not None:
+                u_m -= rigid_m[nb - 1]
+                mean[nb:] += rigid_m[nb:]
             # The tail's gain product depends on the built count only: one O(N) cumprod per build, not per update
             # (it was the mapper's largest cost at 100 km: 13 ms an update).
             cached = getattr(self, "_tail_cumprod", None)
@@ -599,20 +713,45 @@ class CableMapper:
         # A frame sharing an earlier pose sees the drift accumulated since then on top of its detection.
         drift_var = (self.cfg.nav_drift_frac * max(dist - d_pose, 0.0)) ** 2
         for i, p_station, cov, perp_var, s in accepted:
-            graph.add(
-                gtsam.BetweenFactorPoint2(
-                    _sym("v", k),
-                    _sym("c", i),
-                    p_station - x_pose,
-                    gtsam.noiseModel.Gaussian.Covariance(cov + drift_var * np.eye(2)),
+            cov_f = cov + drift_var * np.eye(2)
+            if self._bias_mode == "off":
+                graph.add(
+                    gtsam.BetweenFactorPoint2(
+                        _sym("v", k), _sym("c", i), p_station - x_pose, gtsam.noiseModel.Gaussian.Covariance(cov_f)
+                    )
                 )
-            )
+            else:
+                graph.add(self._biased_observation(k, i, p_station - x_pose, p_station - x_c, x_c - x_pose, cov_f))
             self.observed[i] = True
             self._last_dist_m[i] = dist
             self._last_cov_m2[i] = cov_enu
             self._last_det_var_m2[i] = (perp_var + drift_var) * (1.0 + s * s)  # perpendicular -> normal-axis error
             dirty.add(i)
         return len(accepted) + int(opened), rejected, int(opened)
+
+    def _biased_observation(
+        self, k: int, i: int, rel_m: np.ndarray, cam_m: np.ndarray, dr_m: np.ndarray, cov_m2: np.ndarray
+    ) -> gtsam.LinearContainerFactor:
+        """``c_i - v_k = rel`` with the bias states: the relative vector itself carries the biases.
+
+        `rel_m` = the station's point less the pose's navigation estimate, made of the dead-reckoned travel
+        since the pose (`dr_m`: turned by the heading bias and scaled by the DVL) and the camera's (or the
+        tracker's) vector to the point (`cam_m`: measured in the body frame, so turned by the heading bias,
+        not scaled): ``c_i - v_k = rel - (A(dr) + A_heading(cam)) beta``. Without the camera term the graph
+        would read the agreement of one cable point seen from two poses 1.7 m apart (whose nav estimates
+        differ by the biased travel, while their camera vectors turn with the same bias) as proof of a zero
+        heading bias: it pulled the estimate to zero with a 1-sigma of ~1.3 mrad on any route.
+        Whitened by hand (GTSAM's JacobianFactor takes a diagonal model).
+        """
+        jac = bias_jacobian(dr_m, self._bias_mode) + bias_jacobian(cam_m, "heading")
+        w = np.linalg.cholesky(np.linalg.inv(cov_m2)).T  # w.T @ w = cov^-1
+        jf = gtsam.JacobianFactor(
+            _sym("c", i), w, _sym("v", k), -w, _sym("u", 0), w @ jac, w @ rel_m, gtsam.noiseModel.Unit.Create(2)
+        )
+        lin = gtsam.Values()
+        for key in (_sym("c", i), _sym("v", k), _sym("u", 0)):
+            lin.insert(key, np.zeros(2))
+        return gtsam.LinearContainerFactor(jf, lin)
 
     def update(self, nav: NavEstimate) -> Posterior:
         """Add the queued observations to ISAM2 (new factors only) and return the posterior.
@@ -654,7 +793,12 @@ class CableMapper:
             if not self._reweight_offset(float(delta[2 * n + 3])):
                 break
             delta = self.isam.getDelta().vector()
-        self.mean_m = self._with_tail(self.prior_normal_m[:n] + delta[1 : 2 * n : 2], float(delta[2 * n + 3]))
+        rigid = None
+        if self._rigid:
+            t_est = self.isam.getDelta().at(_sym("t", 0))
+            self._rigid_est = (float(t_est[0]), float(t_est[1]))
+            rigid = self._rigid_part_m(*self._rigid_est)
+        self.mean_m = self._with_tail(self.prior_normal_m[:n] + delta[1 : 2 * n : 2], float(delta[2 * n + 3]), rigid)
         self._drift_rate = delta[2 * n : 2 * n + 2].copy()
         if self.n_poses:
             x_last, d_last, _ = self._prev_pose
@@ -681,13 +825,16 @@ class CableMapper:
             marg = float(self.isam.marginalCovariance(_sym("c", i))[1, 1])
             self._graph_sigma_m[i] = np.sqrt(max(marg, floor))
         self._var_s_m2 = float(self.isam.marginalCovariance(_sym("s", 0))[1, 1])
+        if self._rigid:
+            self._var_rot = float(self.isam.marginalCovariance(_sym("t", 0))[1, 1])
         self._obs_idx = np.flatnonzero(self.observed)
         self._heading_from_data()
         self._refresh_absolute()
 
     def _refresh_absolute(self) -> None:
         """Absolute sigma per node: changes only when observations enter the graph."""
-        far = np.sqrt(self._var_s_m2 + self.local_var_m2)
+        rot_var = self._var_rot * self._rot_lever_m**2 if self._rigid else 0.0
+        far = np.sqrt(self._var_s_m2 + self.local_var_m2 + rot_var)
         sigma = np.minimum(self.prior_sigma_m, far)
         if len(self._obs_idx):
             c2 = self._graph_sigma_m[self._obs_idx] ** 2
@@ -798,9 +945,16 @@ class CableMapper:
         t0 = time.perf_counter()
         graph = gtsam.NonlinearFactorGraph(self.all_factors)
         graph.push_back(self._s_graph)
-        lm = gtsam.LevenbergMarquardtOptimizer(graph, self._initial, gtsam.LevenbergMarquardtParams())
+        params = gtsam.LevenbergMarquardtParams()
+        if self._rigid:
+            # The shared rotation couples every node: LM's default 1e-5 relative-error stop halts short of the
+            # linear solution (1e-5 m off the ISAM2 answer); the graph is linear, so iterate to rounding.
+            params.setRelativeErrorTol(1e-14)
+            params.setAbsoluteErrorTol(1e-14)
+        lm = gtsam.LevenbergMarquardtOptimizer(graph, self._initial, params)
         est = lm.optimize()
         pts = gtsam.utilities.extractPoint2(est)  # key order: c_0.., d0, s0, v_0..
         nb = self.n_built
-        mean = self._with_tail(pts[:nb, 1], float(pts[nb + 1, 1]))
+        rigid = self._rigid_part_m(float(pts[nb + 2, 0]), float(pts[nb + 2, 1])) if self._rigid else None
+        mean = self._with_tail(pts[:nb, 1], float(pts[nb + 1, 1]), rigid)
         return mean, time.perf_counter() - t0

@@ -57,6 +57,7 @@ def make_prior(route: Route, cfg: DisplacementConfig, seed: int = 0) -> PriorMap
     a, n = an[:, 0], an[:, 1]
     side = rng.choice([-1.0, 1.0])
     offset = side * DISPLACEMENT_FRACTION[cfg.level] * u
+    rotation_sigma = shape_sigma = shape_corr = None
     if cfg.prior_model == "as_laid":
         a_new, n_new = as_laid_record(rng, a, n, u, route.depth_m, cfg, offset)
         offset_sigma, local_sigma, corr = as_laid_stated_error(a, n, u, route.depth_m, cfg)
@@ -65,6 +66,7 @@ def make_prior(route: Route, cfg: DisplacementConfig, seed: int = 0) -> PriorMap
         a_new, n_new = a, n + paper_lateral_error(rng, a, u, cfg, offset)
         offset_sigma, local_sigma, corr = paper_stated_error(a, u, cfg)
         sigma = u / 3.0
+        rotation_sigma, shape_sigma, shape_corr = paper_stated_rigid_error(a, u, cfg)
     prior_xy = frame.to_world(np.column_stack([a_new, n_new]))
     return PriorMap(
         points_enu_m=prior_xy,
@@ -76,6 +78,9 @@ def make_prior(route: Route, cfg: DisplacementConfig, seed: int = 0) -> PriorMap
         offset_sigma_m=offset_sigma,
         local_sigma_m=np.full(len(prior_xy), local_sigma),
         correlation_m=corr,
+        rotation_sigma_rad=rotation_sigma,
+        shape_sigma_m=None if shape_sigma is None else np.full(len(prior_xy), shape_sigma),
+        shape_correlation_m=shape_corr,
     )
 
 
@@ -129,6 +134,22 @@ def paper_stated_error(a: np.ndarray, u: float, cfg: DisplacementConfig) -> tupl
     _, local, corr = combine_error_terms([(0.0, extent), (rot, 0.5 * extent), (shape, shape_len)], extent)
     offset = float(np.sqrt(max((u / 3.0) ** 2 - local**2, (0.5 * u / 3.0) ** 2)))
     return offset, local, corr
+
+
+def paper_stated_rigid_error(a: np.ndarray, u: float, cfg: DisplacementConfig) -> tuple[float, float, float]:
+    """(rotation 1-sigma [rad], shape 1-sigma [m], shape e-folding length [m]) of the paper model's error.
+
+    The rotation is drawn uniform in +/- atan(rotation_end_offset_frac U / half-length) (`paper_lateral_error`):
+    1-sigma that bound / sqrt(3). Stated as one variable it keeps its correlation over the whole route, which
+    the single Ornstein-Uhlenbeck local term of `paper_stated_error` (correlation length the harmonic mean of
+    the rotation's and the short shape error's) does not: there a 300 m ramp looks like ~30 independent
+    pieces and the rotation seems known to a few mrad. What is left locally is the shape error alone.
+    """
+    half = max(0.5 * float(np.ptp(a)) if len(a) else 0.0, 1e-9)
+    rotation = float(np.arctan(cfg.rotation_end_offset_frac * u / half) / np.sqrt(3.0))
+    shape = min(cfg.shape_error_frac * u, cfg.shape_error_max_m)
+    shape_len = float(np.arccos(1.0 / np.e) / (2.0 * np.pi)) * cfg.shape_wavelength_min_m
+    return rotation, float(shape), shape_len
 
 
 def as_laid_stated_error(
