@@ -38,15 +38,21 @@ from auvsim.vehicle import DriftModel, VehicleParams
 sys.path.insert(0, str(Path(__file__).resolve().parent / "bench"))
 from bench_scaling import meander_sets
 
-MODES = ("off", "heading", "heading_dvl")
+MODES = ("off", "heading", "heading_dvl", "heading_pinned")
+# mode -> mapper settings; heading_pinned: the bias states over the paper's pinned prior registration (no along
+# shift or rotation variable for the prior), the model the rigid registration replaced
+MODE_SETS = {
+    "off": ["mapper.nav_bias_states=off"],
+    "heading": ["mapper.nav_bias_states=heading"],
+    "heading_dvl": ["mapper.nav_bias_states=heading_dvl"],
+    "heading_pinned": ["mapper.nav_bias_states=heading", "mapper.prior_registration=pinned"],
+}
 REPO = Path(__file__).resolve().parents[1]
 
 
 def run_one(length_km: float, seed: int, mode: str) -> dict:
     with tempfile.TemporaryDirectory(prefix="nav_bias_") as tmp:
-        cfg = load_config(
-            None, [*meander_sets(Path(tmp), length_km), f"run.seed={seed}", f"mapper.nav_bias_states={mode}"]
-        )
+        cfg = load_config(None, [*meander_sets(Path(tmp), length_km), f"run.seed={seed}", *MODE_SETS[mode]])
         route = route_from_config(cfg.route)
     prior = make_prior(route, cfg.displacement, seed=seed)
     share = VehicleParams.load(REPO / cfg.vehicle.model).sensors.heading_share_of_drift
@@ -91,6 +97,7 @@ def run_one(length_km: float, seed: int, mode: str) -> dict:
         "heading_bias_sigma_rad": float(sigma[0]),
         "dvl_scale_error": s_true,
         "dvl_scale_error_est": float(beta[1]),
+        "dvl_scale_error_sigma": float(sigma[1]),
         "mapper_p50_ms": float(np.percentile(u, 50)),
         "mapper_p95_ms": float(np.percentile(u, 95)),
     }
@@ -110,6 +117,23 @@ def summary_markdown(rows: list[dict]) -> str:
             f"({1e3 * r['heading_bias_sigma_rad']:.2f}) | {100 * r['dvl_scale_error']:+.3f} | "
             f"{100 * r['dvl_scale_error_est']:+.3f} | {r['mapper_p95_ms']:.2f} |"
         )
+    lines += [
+        "",
+        "Heading-bias calibration per route and mode (|b est - b| / sigma over seeds; calibrated: ~0.95 within 2):",
+        "",
+    ]
+    lines += ["| route | mode | runs | within 1 sigma | within 2 sigma | mean abs z |", "|---|---|---|---|---|---|"]
+    for km in sorted({r["length_km"] for r in rows}):
+        for mode in MODES:
+            rs = [r for r in rows if r["length_km"] == km and r["mode"] == mode and r["heading_bias_sigma_rad"] > 0]
+            if not rs or mode == "off":
+                continue
+            z = np.array(
+                [abs(r["heading_bias_est_rad"] - r["heading_bias_rad"]) / r["heading_bias_sigma_rad"] for r in rs]
+            )
+            lines.append(
+                f"| {km:g} km | {mode} | {len(z)} | {np.mean(z <= 1):.2f} | {np.mean(z <= 2):.2f} | {z.mean():.2f} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -117,7 +141,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--lengths-km", type=float, nargs="+", default=[0.3, 10.0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    ap.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES[:3]))
     ap.add_argument("--out", type=Path, default=REPO / "experiments/results/nav-bias/stream")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of the table")
     args = ap.parse_args()

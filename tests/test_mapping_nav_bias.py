@@ -202,6 +202,12 @@ def _fly_along(m: CableMapper, path: np.ndarray, b: float, s: float, seed: int =
     [
         ("mapper.nav_bias_states=yaw", "mapper.nav_bias_states = 'yaw': expected one of off, heading, heading_dvl"),
         ("mapper.nav_heading_share=1.5", "mapper.nav_heading_share = 1.5: accepted range is [0, 1]"),
+        (
+            "mapper.prior_registration=loose",
+            "mapper.prior_registration = 'loose': expected one of auto, pinned, rigid",
+        ),
+        ("mapper.prior_along_sigma_frac=0", "mapper.prior_along_sigma_frac = 0"),
+        ("mapper.prior_rotation_sigma_frac=-1", "mapper.prior_rotation_sigma_frac = -1"),
     ],
 )
 def test_bad_nav_bias_knobs_exit_2_with_one_line_naming_the_field(override, fragment):
