@@ -107,6 +107,8 @@ def test_jacobian_is_the_first_order_rotation_and_scale_of_the_displacement():
     assert bias_prior_sigmas(0.005, 1.0)[0] == pytest.approx(0.005)
     # A share outside [0, 1] is clamped (all heading), never a NaN sigma; the floor keeps the noise model regular.
     assert bias_prior_sigmas(0.005, 1.5) == pytest.approx([0.005, 1e-9])
+    # No drift stated: the floor of 1e-6 per distance keeps both priors proper (split as the share says).
+    assert bias_prior_sigmas(0.0, 0.5) == pytest.approx([1e-6 * np.sqrt(0.5)] * 2, rel=1e-9)
     assert white_sigma_m(0.005, 100.0) == pytest.approx(0.05)
     # A random walk below one metre too (poses closer than 1 m), and nothing for travel backwards.
     assert white_sigma_m(0.005, 0.25) == pytest.approx(0.0025)
