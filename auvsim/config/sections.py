@@ -502,8 +502,8 @@ class MapperConfig:
         1.0,
         lo=1e-6,
         hi=100.0,
-        doc="with prior_registration rigid, for a prior that states no along error: the along shift's prior "
-        "1-sigma as a fraction of the prior's median lateral 1-sigma (1 = an isotropic survey position error)",
+        doc="with prior_registration rigid: the along shift's prior 1-sigma as a fraction of the prior's median "
+        "lateral 1-sigma (1 = an isotropic survey position error)",
     )
     prior_rotation_sigma_frac: float = knob(
         0.0,

@@ -353,23 +353,19 @@ class CableMapper:
         """The prior's rigid misregistration (``prior_registration`` rigid): along shift and rotation sigmas.
 
         Where the prior states its rotation (`PriorMap.rotation_sigma_rad`) the local error is its stated
-        shape error (the rotation no longer hides in it) and the along shift its stated sigma; otherwise the
-        along shift's sigma is ``prior_along_sigma_frac`` of the lateral one and the rotation sigma comes from
+        shape error (the rotation no longer hides in it); otherwise the rotation sigma comes from
         ``prior_rotation_sigma_frac`` (default 0: a prior that states only a local error claims its rotation
         lies within it) and the local error stays as stated (a rotation then counted twice: wide, not tight).
         """
         cfg = self.cfg
         median_sigma = float(np.median(self.prior_sigma_m))
+        self._along_sigma_m = max(cfg.prior_along_sigma_frac * median_sigma, _PIN_SIGMA_M)
         half = max(0.5 * float(self.along_m[-1] - self.along_m[0]), self.h_m)
         stated = (
             cfg.prior_error_model == "prior_map"
             and cfg.correlated_prior
             and prior.rotation_sigma_rad is not None
             and prior.shape_sigma_m is not None
-        )
-        along = prior.along_sigma_m if stated else None
-        self._along_sigma_m = max(
-            cfg.prior_along_sigma_frac * median_sigma if along is None else float(along), _PIN_SIGMA_M
         )
         if stated:
             self._rotation_sigma_rad = max(float(prior.rotation_sigma_rad), 1e-9)

@@ -57,7 +57,7 @@ def make_prior(route: Route, cfg: DisplacementConfig, seed: int = 0) -> PriorMap
     a, n = an[:, 0], an[:, 1]
     side = rng.choice([-1.0, 1.0])
     offset = side * DISPLACEMENT_FRACTION[cfg.level] * u
-    rotation_sigma = along_sigma = shape_sigma = shape_corr = None
+    rotation_sigma = shape_sigma = shape_corr = None
     if cfg.prior_model == "as_laid":
         a_new, n_new = as_laid_record(rng, a, n, u, route.depth_m, cfg, offset)
         offset_sigma, local_sigma, corr = as_laid_stated_error(a, n, u, route.depth_m, cfg)
@@ -66,7 +66,7 @@ def make_prior(route: Route, cfg: DisplacementConfig, seed: int = 0) -> PriorMap
         a_new, n_new = a, n + paper_lateral_error(rng, a, u, cfg, offset)
         offset_sigma, local_sigma, corr = paper_stated_error(a, u, cfg)
         sigma = u / 3.0
-        rotation_sigma, along_sigma, shape_sigma, shape_corr = paper_stated_rigid_error(a, u, cfg)
+        rotation_sigma, shape_sigma, shape_corr = paper_stated_rigid_error(a, u, cfg)
     prior_xy = frame.to_world(np.column_stack([a_new, n_new]))
     return PriorMap(
         points_enu_m=prior_xy,
@@ -79,7 +79,6 @@ def make_prior(route: Route, cfg: DisplacementConfig, seed: int = 0) -> PriorMap
         local_sigma_m=np.full(len(prior_xy), local_sigma),
         correlation_m=corr,
         rotation_sigma_rad=rotation_sigma,
-        along_sigma_m=along_sigma,
         shape_sigma_m=None if shape_sigma is None else np.full(len(prior_xy), shape_sigma),
         shape_correlation_m=shape_corr,
     )
@@ -137,15 +136,11 @@ def paper_stated_error(a: np.ndarray, u: float, cfg: DisplacementConfig) -> tupl
     return offset, local, corr
 
 
-def paper_stated_rigid_error(a: np.ndarray, u: float, cfg: DisplacementConfig) -> tuple[float, float, float, float]:
-    """(rotation 1-sigma [rad], along shift 1-sigma [m], shape 1-sigma [m], shape e-folding [m]) of the paper model.
+def paper_stated_rigid_error(a: np.ndarray, u: float, cfg: DisplacementConfig) -> tuple[float, float, float]:
+    """(rotation 1-sigma [rad], shape 1-sigma [m], shape e-folding length [m]) of the paper model's error.
 
     The rotation is drawn uniform in +/- atan(rotation_end_offset_frac U / half-length) (`paper_lateral_error`):
-    1-sigma that bound / sqrt(3). The model moves the truth across only, but in the prior's own frame (fitted
-    to the rotated prior) the cable then sits along from the prior's stations by the rotation times the
-    lateral offset: stated at the largest offset level (0.9 U) so every level lies within it (path 3:
-    1.0 m; path 5: 1 mm). An isotropic survey statement (along as uncertain as across, U / 3) would throw
-    away the along registration such a prior does carry. Stated as one variable it keeps its correlation over the whole route, which
+    1-sigma that bound / sqrt(3). Stated as one variable it keeps its correlation over the whole route, which
     the single Ornstein-Uhlenbeck local term of `paper_stated_error` (correlation length the harmonic mean of
     the rotation's and the short shape error's) does not: there a 300 m ramp looks like ~30 independent
     pieces and the rotation seems known to a few mrad. What is left locally is the shape error alone.
@@ -154,8 +149,7 @@ def paper_stated_rigid_error(a: np.ndarray, u: float, cfg: DisplacementConfig) -
     rotation = float(np.arctan(cfg.rotation_end_offset_frac * u / half) / np.sqrt(3.0))
     shape = min(cfg.shape_error_frac * u, cfg.shape_error_max_m)
     shape_len = float(np.arccos(1.0 / np.e) / (2.0 * np.pi)) * cfg.shape_wavelength_min_m
-    along = rotation * max(DISPLACEMENT_FRACTION.values()) * u
-    return rotation, float(along), float(shape), shape_len
+    return rotation, float(shape), shape_len
 
 
 def as_laid_stated_error(

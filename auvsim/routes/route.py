@@ -94,9 +94,8 @@ class PriorMap:
     local_sigma_m: np.ndarray | None = None  # (M,)
     correlation_m: float | None = None
     # The same statement for a mapper that models the prior's rotation as a variable (mapper.prior_registration
-    # rigid): the rotation's 1-sigma [rad] about the prior's centre, the along shift's 1-sigma [m], and the local
-    # error less the rotation (1-sigma per node, e-folding length). None: not stated.
+    # rigid): the rotation's 1-sigma [rad] about the prior's centre, and the local error less the rotation
+    # (1-sigma per node, e-folding length). None: not stated.
     rotation_sigma_rad: float | None = None
-    along_sigma_m: float | None = None
     shape_sigma_m: float | None = None
     shape_correlation_m: float | None = None
