@@ -415,3 +415,11 @@ def test_pinned_registration_is_the_default_without_bias_states_and_rigid_with_t
     assert CableMapper(prior, _cfg(nav_bias_states="heading"))._rigid
     assert not CableMapper(prior, _cfg(nav_bias_states="heading", prior_registration="pinned"))._rigid
     assert CableMapper(prior, _cfg(prior_registration="rigid"))._rigid
+
+
+def test_a_prior_stating_no_rotation_gets_the_configured_fraction_of_its_sigma_over_its_half_length():
+    prior = _prior(200.0, 3.0)  # 201 stations, 100 m half-length, no rotation stated
+    assert CableMapper(prior, _cfg(prior_registration="rigid"))._rotation_sigma_rad == pytest.approx(1e-9)
+    m = CableMapper(prior, _cfg(prior_registration="rigid", prior_rotation_sigma_frac=2.0))
+    assert m._rotation_sigma_rad == pytest.approx(2.0 * 3.0 / 100.0, rel=1e-12)
+    assert m._along_sigma_m == pytest.approx(3.0)  # prior_along_sigma_frac 1: isotropic
