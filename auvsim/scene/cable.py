@@ -175,6 +175,38 @@ def _cap(centre: np.ndarray, at: int, ring_first: int, segments: int, outward: n
     )
 
 
+def close_route_ends(
+    centre: np.ndarray,
+    v: np.ndarray,
+    n: np.ndarray,
+    f: np.ndarray,
+    chunk: int,
+    n_chunks: int,
+    last_ring: int,
+    segments: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Chunk `chunk`'s (vertices, normals, faces) with a fan cap over the route's first / last ring if it holds one.
+
+    A real cable end is sealed; joints between chunks stay open and shared. `last_ring` is the chunk's last ring
+    (its ring count - 1); each cap adds its centre vertex (normal along the outward tangent) after `v`.
+    """
+    ends = []
+    if chunk == 0:
+        ends.append((0, 0, -1.0))
+    if chunk == n_chunks - 1:
+        ends.append((len(centre) - 1, last_ring * segments, 1.0))
+    caps_v, caps_n, caps_f = [], [], []
+    for at, ring_first, sign in ends:
+        tan = centre[min(at + 1, len(centre) - 1)] - centre[max(at - 1, 0)]
+        out = sign * tan / max(np.linalg.norm(tan), 1e-12)
+        caps_f.append(_cap(centre, at, ring_first, segments, out, len(v) + len(caps_v)))
+        caps_v.append(centre[at])
+        caps_n.append(out)
+    if not caps_v:
+        return v, n, f
+    return np.vstack([v, np.asarray(caps_v)]), np.vstack([n, np.asarray(caps_n)]), np.vstack([f, *caps_f])
+
+
 def build_cable_meshes(profile: CableProfile, cfg: SceneConfig) -> CableMeshes:
     """Sweep one continuous tube, then cut it into chunks that share their end rings (no gaps)."""
     seg = cfg.cable_ring_segments
@@ -187,23 +219,7 @@ def build_cable_meshes(profile: CableProfile, cfg: SceneConfig) -> CableMeshes:
         v = rings[i0 : i1 + 1].reshape(-1, 3)
         n = radial[i0 : i1 + 1].reshape(-1, 3)
         f = faces_all[i0:i1].reshape(-1, 3) - i0 * seg
-        caps_v, caps_n, caps_f = [], [], []
-        ends = []
-        if idx == 0:
-            ends.append((0, 0, -1.0))
-        if idx == len(bounds) - 1:
-            ends.append((len(centre) - 1, (i1 - i0) * seg, 1.0))
-        for at, ring_first, sign in ends:
-            # Close the route's two ends (a real cable end is sealed); joints stay open and shared.
-            tan = centre[min(at + 1, len(centre) - 1)] - centre[max(at - 1, 0)]
-            out = sign * tan / max(np.linalg.norm(tan), 1e-12)
-            caps_f.append(_cap(centre, at, ring_first, seg, out, len(v) + len(caps_v)))
-            caps_v.append(centre[at])
-            caps_n.append(out)
-        if caps_v:
-            v = np.vstack([v, np.asarray(caps_v)])
-            n = np.vstack([n, np.asarray(caps_n)])
-            f = np.vstack([f, *caps_f])
+        v, n, f = close_route_ends(centre, v, n, f, idx, len(bounds), i1 - i0, seg)
         vs.append(v.astype(np.float32))
         ns.append(n.astype(np.float32))
         fs.append(f.astype(np.int32))

@@ -18,7 +18,7 @@ from auvsim.scene.build import (
     scene_source,
     terrain_texture,
 )
-from auvsim.scene.cable import CableProfile, _cap, chunk_bounds, ring_faces, tube_rings
+from auvsim.scene.cable import CableProfile, chunk_bounds, close_route_ends, ring_faces, tube_rings
 from auvsim.scene.names import VEHICLE_PREFIX
 
 # Beyond the far clip plane a tile also holds this much: the lamps sit up to ~1 m from the camera, so a shadow
@@ -50,24 +50,11 @@ def cable_chunk_meshes(profile: CableProfile, cfg: SceneConfig, chunk_ids) -> li
         f = ring_faces(i1 - i0 + 1, seg).reshape(-1, 3)
         u = np.repeat(arc[i0 : i1 + 1] / CABLE_TEXTURE_TILE_M, seg)
         tc = [np.column_stack([u, np.tile(v_around, i1 - i0 + 1)])]
-        ends = []
         if idx == 0:
-            ends.append((0, 0, -1.0))
             tc.append(np.array([[arc[0] / CABLE_TEXTURE_TILE_M, 0.0]]))
         if idx == len(bounds) - 1:
-            ends.append((n - 1, (i1 - i0) * seg, 1.0))
             tc.append(np.array([[arc[-1] / CABLE_TEXTURE_TILE_M, 0.0]]))
-        caps_v, caps_n, caps_f = [], [], []
-        for at, ring_first, sign in ends:
-            tan = centre[min(at + 1, n - 1)] - centre[max(at - 1, 0)]
-            dirn = sign * tan / max(np.linalg.norm(tan), 1e-12)
-            caps_f.append(_cap(centre, at, ring_first, seg, dirn, len(v) + len(caps_v)))
-            caps_v.append(centre[at])
-            caps_n.append(dirn)
-        if caps_v:
-            v = np.vstack([v, np.asarray(caps_v)])
-            nrm = np.vstack([nrm, np.asarray(caps_n)])
-            f = np.vstack([f, *caps_f])
+        v, nrm, f = close_route_ends(centre, v, nrm, f, int(idx), len(bounds), i1 - i0, seg)
         out.append(
             (
                 int(idx),
