@@ -9,7 +9,7 @@ import pytest
 from auvsim.config import load_config
 from auvsim.routes import route_from_config
 from auvsim.scene import build_scene
-from auvsim.scene.build import CABLE_TEXTURE_TILE_M
+from auvsim.scene.build import CABLE_TEXTURE_TILE_M, terrain_blocks
 from auvsim.scene.cable import build_cable_meshes, cable_texcoords
 from auvsim.scene.classes import CLASS_ID
 from auvsim.scene.tiles import TiledScene, cable_chunk_meshes
@@ -116,11 +116,17 @@ def test_tile_holds_everything_within_reach_of_its_core(tiled_cfg):
         key = int(round(a0 * 1e6))
         assert (key in shown) if inside else True
         assert (key not in shown) if far else True
-    # Clutter geoms: the tile's are exactly those whose footprint reaches the range.
-    ca = frame.to_cable(ts.clutter.geom_centre_xy)[:, 0]
-    want = np.flatnonzero((ca + ts.clutter.geom_radius_m >= lo) & (ca - ts.clutter.geom_radius_m <= hi))
-    np.testing.assert_array_equal(tile.clutter_index, want)
+    # Clutter geoms: the tile's are exactly the whole scene's whose footprint reaches the range, in its order.
+    whole = ts.clutter.whole()
+    ca = frame.to_cable(whole.geom_centre_xy)[:, 0]
+    want = np.flatnonzero((ca + whole.geom_radius_m >= lo) & (ca - whole.geom_radius_m <= hi))
     assert 0 < len(want) < len(ca)
+    got = tile.clutter
+    np.testing.assert_array_equal(got.geom_pos, whole.geom_pos[want])
+    np.testing.assert_array_equal(got.geom_quat, whole.geom_quat[want])
+    for gm, wm in zip(got.geom_mesh, whole.geom_mesh[want], strict=True):
+        a, b = got.meshes[gm], whole.meshes[wm]
+        assert a.name == b.name and np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
 
 
 def test_tile_stays_while_the_camera_is_within_the_hysteresis(tiled_cfg):
@@ -194,10 +200,19 @@ def test_tile_meshes_only_the_relief_blocks_within_its_reach(tiled_cfg):
     frame = ts.terrain.frame
     whole = relief_tiles(ts.terrain, tiled_cfg.scene.relief_tile_m)
     along = [frame.to_cable(t.vertices[:, :2])[:, 0] for t in whole]
-    want = [t for t, a in zip(whole, along, strict=True) if a.max() >= lo - 1e-9 and a.min() <= hi + 1e-9]
-    assert 0 < len(want) < len(whole)
+    # The relief tiles of the terrain blocks the tile holds: every one reaching into its range, and those sharing
+    # a held block (never beyond the held blocks' rows).
+    blocks = terrain_blocks(ts.terrain, tiled_cfg.scene, 0.5 * tiled_cfg.camera.zfar_m)
+    a0, da = ts.terrain.a0_m, ts.terrain.da_m
+    held = [(i0, i1) for i0, i1 in blocks if a0 + i1 * da >= lo and a0 + i0 * da <= hi]
+    assert 0 < len(held) < len(blocks)
+    b_lo, b_hi = a0 + held[0][0] * da, a0 + held[-1][1] * da
+    want = [t for t, a in zip(whole, along, strict=True) if a.min() >= b_lo - 1e-9 and a.max() <= b_hi + 1e-9]
+    reach = [t for t, a in zip(whole, along, strict=True) if a.max() >= lo - 1e-9 and a.min() <= hi + 1e-9]
+    assert 0 < len(reach) <= len(want) < len(whole)
     got = sorted(map(tuple, np.round(tile.relief.centre_xy, 9)))
     assert got == sorted(tuple(np.round(t.centre_xy, 9)) for t in want)
+    assert set(map(tuple, np.round([t.centre_xy for t in reach], 9))) <= set(got)
     # Each held block is the whole scene's mesh: the same vertex count in the compiled model.
     for t in want:
         name = next(

@@ -122,7 +122,17 @@ class SceneConfig:
     terrain_halfwidth_uncertainties: float = knob(
         2.0, lo=0.5, hi=10.0, doc="terrain half-width either side of the route, in initial uncertainties (+ margin)"
     )
-    terrain_max_triangles: int = knob(24000, lo=2, hi=5_000_000, doc="triangle budget of the terrain mesh (fps)")
+    terrain_max_triangles: int = knob(
+        24000, lo=2, hi=5_000_000, doc="triangle budget of the terrain mesh over terrain_budget_length_m along (fps)"
+    )
+    terrain_budget_length_m: float = knob(
+        330.0,
+        lo=1.0,
+        hi=1e7,
+        doc="along length (m) the terrain triangle budget spans (330: the longest reference route, path 3, spans "
+        "323 m): a longer route keeps this grid spacing (render tiles hold the rows near the camera), a shorter "
+        "one is gridded finer within the budget",
+    )
     terrain_min_spacing_m: float = knob(0.25, lo=0.01, hi=100.0, doc="finest terrain grid spacing")
     terrain_rgb: list = knob([0.42, 0.39, 0.33], lo=0.0, hi=1.0, length=3, doc="sediment base colour")
     texture_size_px: int = knob(512, lo=16, hi=4096, doc="sediment texture tile resolution")
@@ -206,7 +216,10 @@ class SceneConfig:
         4.0, lo=0.5, hi=100.0, doc="ripple / scour geometry is one geom per tile this wide, culled near the camera"
     )
     relief_max_triangles: int = knob(
-        4_000_000, lo=0, hi=50_000_000, doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)"
+        4_000_000,
+        lo=0,
+        hi=50_000_000,
+        doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)",
     )
     cable_fouling: float = knob(
         -1.0, lo=-1.0, hi=1.0, doc="share of the cable surface under biofouling (1 = fully fouled); -1 = preset"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,9 +22,9 @@ from auvsim.scene.cable import (
     mound_meshes,
 )
 from auvsim.scene.classes import CLASS_ID
-from auvsim.scene.clutter import Clutter, cached_clutter, resolve_densities
+from auvsim.scene.clutter import Clutter, ClutterSource, cached_clutter, resolve_densities
 from auvsim.scene.names import VEHICLE_PREFIX
-from auvsim.scene.relief import relief_tiles
+from auvsim.scene.relief import relief_block_cells, relief_tiles
 from auvsim.scene.terrain import (
     TerrainGrid,
     _periodic_noise,
@@ -67,7 +68,7 @@ class Scene:
     clutter_cache_hit: bool = False
     vehicle_body: str = VEHICLE_PREFIX + "auv"
     camera_name: str = VEHICLE_PREFIX + "camera"
-    terrain_geom: str = "terrain"
+    terrain_block_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # coarse terrain blocks
     version: str = SCENE_VERSION
     # The vehicle alone, what physics steps: the seabed geoms never touch it (contype 0, and the vehicle has no
     # contact with the seabed in this simulator), but MuJoCo still places every world geom in each mj_step
@@ -107,7 +108,7 @@ class Scene:
     @property
     def terrain_geom_ids(self) -> np.ndarray:
         """Every geom of the seabed surface: the terrain, its relief tiles and the coarse patches they swap with."""
-        ids = [np.array([self.model.geom(self.terrain_geom).id], np.int32)]
+        ids = [self.terrain_block_ids]
         if self.relief is not None:
             ids += [self.relief.fine_ids, self.relief.coarse_ids]
         return np.concatenate(ids)
@@ -290,17 +291,33 @@ def terrain_texture(route: Route, sc: SceneConfig) -> np.ndarray:
     )
 
 
+def terrain_blocks(terrain: TerrainGrid, sc: SceneConfig, block_m: float) -> list[tuple[int, int]]:
+    """Vertex rows [i0, i1] (neighbours share their end row) of the coarse terrain's ~`block_m` blocks, in along order.
+
+    Each block is a whole number of relief blocks long (`relief_block_cells`), so every relief tile lies in one
+    terrain block: a block's mesh (its cells less those its relief tiles refine) is the same in every render
+    model that holds it, and a model holds a block's relief tiles exactly when it holds the block.
+    """
+    na = terrain.shape[0]
+    b = relief_block_cells(terrain, sc.relief_tile_m)
+    rows = b * max(1, int(round(block_m / (b * terrain.da_m))))
+    edges = [*range(0, na - 1, rows), na - 1]
+    return [(a, c) for a, c in itertools.pairwise(edges) if c > a]
+
+
 def _add_terrain(
     spec: mujoco.MjSpec,
     terrain: TerrainGrid,
     route: Route,
     sc: SceneConfig,
     img: np.ndarray | None = None,
-    relief_along_m: tuple[float, float] | None = None,
-) -> tuple[np.ndarray, list[tuple[list[str], str, np.ndarray, float]]]:
-    """Sediment texture and terrain meshes; returns (texture, per relief tile (fine geoms, coarse patch, centre, radius)).
+    along_m: tuple[float, float] | None = None,
+    block_m: float = 15.0,
+) -> tuple[np.ndarray, list[str], list[tuple[list[str], str, np.ndarray, float]]]:
+    """Sediment texture and terrain meshes: (texture, block geoms, per relief tile (fine geoms, coarse patch, ...)).
 
-    `relief_along_m`: the along range (truth cable frame) whose relief tiles to mesh; None: all of them.
+    `along_m`: the along range (truth cable frame) whose terrain blocks (`terrain_blocks` of ~`block_m`) and
+    their relief tiles to mesh; None: all of them.
     """
     ripple = ripple_field(route.seabed)
     tile_m = sc.texture_ripple_periods * ripple.wavelength_m
@@ -312,15 +329,31 @@ def _add_terrain(
     mat = spec.add_material(name="sediment", specular=0.05, shininess=0.05, reflectance=0.0, texuniform=False)
     mat.texrepeat = [1.0, 1.0]
     mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = "sediment"
-    verts = terrain.vertices_enu_m()
-    texcoords = ripple_texcoords(verts[:, :2], ripple, tile_m)
-    normals, faces = terrain.normals_enu(), terrain.faces()
-    tiles = relief_tiles(terrain, sc.relief_tile_m, relief_along_m, sc)
-    keep = np.ones(len(faces), bool)
+    blocks = terrain_blocks(terrain, sc, block_m)
+    a0, da = terrain.a0_m, terrain.da_m
+    if along_m is None:
+        held, relief_along = blocks, None
+    else:
+        lo, hi = along_m
+        held = [(i0, i1) for i0, i1 in blocks if a0 + i1 * da >= lo and a0 + i0 * da <= hi]
+        # Strictly inside the held rows by half a cell: exactly the relief tiles of the held blocks.
+        relief_along = (a0 + (held[0][0] + 0.5) * da, a0 + (held[-1][1] - 0.5) * da) if held else (np.inf, -np.inf)
+    tiles = relief_tiles(terrain, sc.relief_tile_m, relief_along, sc)
+    nn = terrain.shape[1]
+    n_cells = (terrain.shape[0] - 1) * (nn - 1)
+    refined = np.zeros(n_cells, bool)
     for t in tiles:
-        keep[t.coarse_faces] = False
-    _add_visual_mesh(spec, "terrain", verts, normals, texcoords, faces[keep])
-    _add_visual_geom(spec, "terrain", "terrain", "sediment", TERRAIN_GROUP)
+        refined[t.coarse_faces % n_cells] = True
+    block_names = []
+    for i0, i1 in held:
+        verts = terrain.vertices_enu_m((i0, i1))
+        faces = terrain.faces((i0, i1))
+        cells = refined[i0 * (nn - 1) : i1 * (nn - 1)]
+        name = f"terrain_{i0:06d}"
+        tc = ripple_texcoords(verts[:, :2], ripple, tile_m)
+        _add_visual_mesh(spec, name, verts, terrain.normals_enu((i0, i1)), tc, faces[~np.tile(cells, 2)])
+        _add_visual_geom(spec, name, name, "sediment", TERRAIN_GROUP)
+        block_names.append(name)
     names = []
     for ti, t in enumerate(tiles):
         fine = []
@@ -331,15 +364,29 @@ def _add_terrain(
                 _add_visual_mesh(spec, name, t.vertices, t.normals, tc, f)
                 _add_visual_geom(spec, name, name, "sediment", TERRAIN_GROUP)
                 fine.append(name)
-        used = np.unique(faces[t.coarse_faces])
-        remap = np.full(len(verts), -1, np.int64)
-        remap[used] = np.arange(len(used))
         coarse = f"terrain_base_{ti:04d}"
         # The spec (and an exported MJCF) holds the fine tiles; a compiled scene swaps them by distance.
-        _add_visual_mesh(spec, coarse, verts[used], normals[used], texcoords[used], remap[faces[t.coarse_faces]])
+        _add_visual_mesh(spec, coarse, *_coarse_patch(terrain, t.coarse_faces, ripple, tile_m))
         _add_visual_geom(spec, coarse, coarse, "sediment", HIDDEN_GROUP)
         names.append((fine, coarse, t.centre_xy, t.radius_m))
-    return img, names
+    return img, block_names, names
+
+
+def _coarse_patch(terrain: TerrainGrid, coarse_faces: np.ndarray, ripple, tile_m: float) -> tuple[np.ndarray, ...]:
+    """(vertices, normals, texcoords, faces) of the coarse cells under a relief tile (`TerrainGrid.faces` ids)."""
+    nn = terrain.shape[1]
+    n_cells = (terrain.shape[0] - 1) * (nn - 1)
+    cell_i = (coarse_faces % n_cells) // (nn - 1)
+    i0, i1 = int(cell_i.min()), int(cell_i.max()) + 1
+    # The tile's rows only: the same floats as the whole grid's (each row's vertices and normals are).
+    local = coarse_faces % n_cells - i0 * (nn - 1) + (coarse_faces // n_cells) * (i1 - i0) * (nn - 1)
+    faces = terrain.faces((i0, i1))[local]
+    verts, normals = terrain.vertices_enu_m((i0, i1)), terrain.normals_enu((i0, i1))
+    used = np.unique(faces)
+    remap = np.full(len(verts), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    tc = ripple_texcoords(verts[used, :2], ripple, tile_m)
+    return verts[used], normals[used], tc, remap[faces]
 
 
 def cable_texture(sc: SceneConfig, fouling: float, rng: np.random.Generator) -> np.ndarray:
@@ -527,6 +574,7 @@ class SceneSource:
     heading_rad: float
     physics_model: mujoco.MjModel
     physics_data: mujoco.MjData
+    clutter_source: ClutterSource | None = None  # lazy clutter, drawn cell by cell (`clutter` is then None)
 
 
 def scene_source(
@@ -537,25 +585,32 @@ def scene_source(
     cache_dir: Path | None = None,
     terrain: TerrainGrid | None = None,
     profile: CableProfile | None = None,
+    lazy_clutter: bool = False,
 ) -> SceneSource:
-    """Terrain, cable profile, clutter (when `clutter`) and the vehicle-only physics model of `route`."""
+    """Terrain, cable profile, clutter (when `clutter`) and the vehicle-only physics model of `route`.
+
+    `lazy_clutter`: no clutter is drawn now; `clutter_source` draws it cell by cell where a render tile asks.
+    """
     sc = cfg.scene
     terrain = build_terrain(route, sc) if terrain is None else terrain
     profile = cable_profile(route, terrain, sc, sc.seed) if profile is None else profile
     shallow = route.depth_m < sc.shallow_depth_m
     clutter_dir = None if cache_dir is None else Path(cache_dir) / "clutter"
-    if clutter:
+    source = None
+    if clutter and lazy_clutter:
+        source = ClutterSource(route, terrain, profile, sc, shallow)
+        clut, clutter_hit = None, False
+    elif clutter:
         clut, clutter_hit = cached_clutter(route, terrain, profile, sc, shallow, clutter_dir)
-        fouling = clut.densities.cable_fouling
     else:
         clut, clutter_hit = None, False
-        fouling = resolve_densities(sc, shallow).cable_fouling
+    fouling = resolve_densities(sc, shallow).cable_fouling
     start_xy, heading = _start_pose(route, cfg)
     physics_model = physics_spec(route, cfg, terrain, start_xy, heading).compile()
     physics_data = mujoco.MjData(physics_model)
     mujoco.mj_forward(physics_model, physics_data)
     return SceneSource(
-        route, cfg, terrain, profile, clut, clutter_hit, fouling, start_xy, heading, physics_model, physics_data
+        route, cfg, terrain, profile, clut, clutter_hit, fouling, start_xy, heading, physics_model, physics_data, source
     )
 
 
@@ -568,19 +623,21 @@ def render_scene(
     clutter_geoms: np.ndarray | None = None,
     texture_rgb: np.ndarray | None = None,
     cache_hit: bool = False,
-    relief_along_m: tuple[float, float] | None = None,
+    along_m: tuple[float, float] | None = None,
 ) -> Scene:
     """Compile the render model of `src` holding the given cable chunks, mounds, terrain rows and clutter geoms.
 
     `cable_chunks`: (chunk index, vertices, normals, texcoords, faces) per chunk, `chunk_arc_m` their arc ranges;
-    `mounds`: `scene_mound_meshes` entries of those chunks; `clutter_geoms` None: all of them. The terrain
-    (bounded by its triangle budget) is always whole; its relief tiles are those reaching into
-    `relief_along_m` (truth cable frame along range; None: all of them, within `scene.relief_max_triangles`).
-    Clip planes and extent are the whole terrain's whatever the subset, so a subset draws the same pixels.
+    `mounds`: `scene_mound_meshes` entries of those chunks; `clutter_geoms` None: all of `src.clutter`. The
+    terrain's blocks (`terrain_blocks`) and their relief tiles are those reaching into `along_m` (truth cable
+    frame along range; None: all of them; relief within `scene.relief_max_triangles`). Clip planes and extent
+    are the whole terrain's whatever the subset, so a subset draws the same pixels.
     """
     route, cfg, terrain, sc = src.route, src.cfg, src.terrain, src.cfg.scene
     spec = _new_spec(f"auvsim_{route.name}", cfg)
-    img, relief_names = _add_terrain(spec, terrain, route, sc, texture_rgb, relief_along_m)
+    # Blocks half the far clip long: a render tile holds little terrain beyond its reach, in few geoms.
+    block_m = 0.5 * cfg.camera.zfar_m
+    img, block_names, relief_names = _add_terrain(spec, terrain, route, sc, texture_rgb, along_m, block_m)
     cable_names = _add_cable(spec, cable_chunks, sc, src.fouling)
     mound_names, mound_chunks = _add_mounds(spec, mounds)
     clut = src.clutter
@@ -640,6 +697,7 @@ def render_scene(
         physics_data=src.physics_data,
         clutter_index=None if clutter_geoms is None else np.sort(np.asarray(clutter_geoms, int)),
         relief=relief,
+        terrain_block_ids=_geom_ids(model, block_names),
     )
     # Start with the clutter near the start pose only (drawing all of it is the slow path).
     scene.cull_clutter(src.start_xy, scene.clutter_radius_m(cfg.vehicle.altitude_m))

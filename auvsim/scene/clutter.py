@@ -17,6 +17,7 @@ import json
 import os
 import warnings
 import zipfile
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -319,14 +320,41 @@ def _tilt_yaw_quat(normal: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return np.column_stack([w, v])
 
 
+CLUTTER_CELL_M = 50.0  # clutter is drawn cell by cell, this long along the truth frame, each cell from its own seed
+# An item drawn in a cell reaches at most this far beyond the cell along (linear features are clipped to it; patches
+# are a few metres across): a render model covering [lo, hi] draws the cells within this of it and keeps what reaches in.
+CLUTTER_REACH_M = 50.0
+CELL_CACHE = 16  # cells kept once drawn (a render tile of ~200 m with its reach needs ~7)
+
+
+@dataclass
+class _Pattern:
+    """One kind's patch library: meshes [first, first + n) of the library, bounds and what each covers."""
+
+    first: int
+    radii: np.ndarray  # (n,) horizontal bound of each pattern
+    covered: np.ndarray  # (n,) m2 of seabed each pattern covers
+    tris: np.ndarray  # (n,) triangles of each pattern
+    z_abs_m: np.ndarray  # (n,) largest |z| of each pattern's vertices (a tilt swings it out horizontally)
+    cover: float  # area fraction asked for
+    stream: int
+
+
 @dataclass
 class _Builder:
+    """What one clutter cell draws into; `area` (a0, n0, la, ln) is the cell, `window` the along range items may span."""
+
     terrain: TerrainGrid
     route: Route
     profile: CableProfile
     sc: SceneConfig
     shallow: bool
     dens: ClutterDensities
+    cable_tree: cKDTree
+    cell: int = -1  # -1: the library (patterns, no placement)
+    area: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    window: tuple[float, float] = (-np.inf, np.inf)
+    route_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # route samples in the cell
     meshes: list[ClutterMesh] = field(default_factory=list)
     materials: dict = field(default_factory=dict)
     textures: dict = field(default_factory=dict)
@@ -335,14 +363,29 @@ class _Builder:
     g_quat: list = field(default_factory=list)
     g_centre: list = field(default_factory=list)
     g_radius: list = field(default_factory=list)
-    realised: dict = field(default_factory=dict)  # kind -> area fraction actually placed (checks the densities)
+    placed_m2: dict = field(default_factory=dict)  # kind -> seabed area covered by what was placed
+    placed_tris: float = 0.0  # patch triangles placed (rocks, gravel, biota)
 
     def __post_init__(self) -> None:
-        self.cable_tree = cKDTree(self.route.points_enu_m[:, :2])
         self.cable_r = 0.5 * self.sc.cable_diameter_m
 
     def rng(self, stream: int) -> np.random.Generator:
-        return np.random.default_rng([self.sc.seed, 0xC1A77E, stream])
+        """The library's generator of `stream`, or this cell's own (its draws depend on no other cell)."""
+        if self.cell < 0:
+            return np.random.default_rng([self.sc.seed, 0xC1A77E, stream])
+        return np.random.default_rng([self.sc.seed, 0xC1A77E, stream, 0xCE11, self.cell])
+
+    def field_rng(self, stream: int) -> np.random.Generator:
+        """The patchiness field's generator: the same for every cell (one smooth field along the route)."""
+        return np.random.default_rng([self.sc.seed, 0xC1A77E, stream, 0xF1E1D])
+
+    @property
+    def area_m2(self) -> float:
+        return self.area[2] * self.area[3]
+
+    def route_length_m(self) -> float:
+        """Route length inside the cell (its samples times the sample spacing)."""
+        return len(self.route_idx) * self.route.spacing_m
 
     def add_geoms(self, mesh_idx, pos, quat, centre, radius) -> None:
         self.g_mesh.append(np.asarray(mesh_idx, int).reshape(-1))
@@ -351,7 +394,7 @@ class _Builder:
         self.g_centre.append(np.asarray(centre, float).reshape(-1, 2))
         self.g_radius.append(np.asarray(radius, float).reshape(-1))
 
-    def patches(
+    def library(
         self,
         kind: str,
         cover: float,
@@ -361,16 +404,16 @@ class _Builder:
         stream: int,
         radius_m: tuple[float, float] = (0.5, 1.3),
         up_weight: float = 0.0,
-    ) -> float:
-        """Library of patch patterns + their placements; returns the triangles per m2 of seabed they add."""
+    ) -> _Pattern | None:
+        """The kind's patch patterns (meshes, palette texture and material), drawn once for the whole scene."""
         if cover <= 0:
-            return 0.0
+            return None
         rng = self.rng(stream)
         tex = f"{kind}_palette"
         self.textures[tex] = _palette(rng, palette_rgb, 0.12)
         self.materials[tex] = ((1.0, 1.0, 1.0, 1.0), tex)
         first = len(self.meshes)
-        radii, covered, tris = [], [], []
+        radii, covered, tris, z_abs = [], [], [], []
         for p in range(n_patterns):
             radius = float(rng.uniform(*radius_m))
             v, f, t, info = make(rng, radius)
@@ -379,92 +422,262 @@ class _Builder:
             self.meshes.append(_mesh(f"clutter_{kind}_{p:02d}", v, f, t, CLASS_ID[_CLASS_OF[kind]], tex, nrm))
             radii.append(float(np.max(np.linalg.norm(v[:, :2], axis=1))))
             tris.append(len(f))
-        _a0, _n0, la, ln = _terrain_area(self.terrain)
-        n_mean = cover * la * ln / float(np.mean(covered))
-        xy = _candidates(rng, self.terrain, n_mean)
-        which = rng.integers(0, n_patterns, len(xy))
-        bound = np.asarray(radii)[which]
+            z_abs.append(float(np.max(np.abs(v[:, 2]))))
+        return _Pattern(
+            first, np.asarray(radii), np.asarray(covered), np.asarray(tris, float), np.asarray(z_abs), cover, stream
+        )
+
+    def place(self, kind: str, pat: _Pattern | None) -> None:
+        """This cell's placements of the kind's patterns: Poisson over the cell, thinned by the patchiness field."""
+        if pat is None:
+            return
+        rng = self.rng(pat.stream)
+        n_mean = pat.cover * self.area_m2 / float(np.mean(pat.covered))
+        xy = _candidates(rng, self.terrain, n_mean, self.area, self.field_rng(pat.stream))
+        which = rng.integers(0, len(pat.radii), len(xy))
+        bound = pat.radii[which]
         # Patches keep clear of the cable: what hides the cable is sediment, which the exposure accounts for.
         keep = self.cable_tree.query(xy)[0] > bound + self.cable_r + 0.02 if len(xy) else np.zeros(0, bool)
         xy, which, bound = xy[keep], which[keep], bound[keep]
         if len(xy):
             z, nrm = _plane_fit(self.terrain, xy, bound)
             quat = _tilt_yaw_quat(nrm, rng.uniform(0, 2 * np.pi, len(xy)))
-            self.add_geoms(first + which, np.column_stack([xy, z]), quat, xy, bound)
-        self.realised[kind] = float(np.sum(np.asarray(covered)[which]) / (la * ln))
-        return float(len(xy) * np.mean(np.asarray(tris)[which]) / (la * ln)) if len(xy) else 0.0
+            # Tilted by angle t onto the terrain, a vertex at height z moves up to |z| sin t horizontally.
+            reach = bound + pat.z_abs_m[which] * np.hypot(nrm[:, 0], nrm[:, 1])
+            self.add_geoms(pat.first + which, np.column_stack([xy, z]), quat, xy, reach)
+        self.placed_m2[kind] = float(np.sum(pat.covered[which]))
+        self.placed_tris += float(np.sum(pat.tris[which]))
 
 
 _CLASS_OF = {"rock": "rock", "gravel": "gravel_shell", "biota": "biota"}
+_PATCH_KINDS = ("rock", "biota", "gravel")
+
+
+@dataclass
+class _Cell:
+    """One cell's clutter: geoms (mesh indices >= the library's size name the cell's own meshes) and tallies."""
+
+    meshes: list[ClutterMesh]  # the cell's own meshes (linear features, rippled patches), one geom each
+    materials: dict
+    geom_mesh: np.ndarray
+    geom_pos: np.ndarray
+    geom_quat: np.ndarray
+    geom_centre_xy: np.ndarray
+    geom_radius_m: np.ndarray
+    along_m: np.ndarray  # (G, 2) along range (truth frame) each geom's cull circle spans
+    placed_m2: dict
+    placed_tris: float
+    counts: dict  # debris_items, scars, ripple_patches
+
+
+class ClutterSource:
+    """The clutter of a route, drawn cell by cell on demand (`CLUTTER_CELL_M` along), each cell from its own seed.
+
+    A cell's content is a pure function of the seed, the cell index, the terrain, the route and the config, so
+    it is the same whichever cells were drawn before and in whatever order: `gather(lo, hi)` (a render tile) and
+    `whole()` (the whole scene) hold the same geoms wherever they overlap, in the same order. Only the patch
+    library (a few dozen meshes) is drawn up front; memory follows the cells in use, not the route.
+    """
+
+    def __init__(self, route: Route, terrain: TerrainGrid, profile: CableProfile, sc: SceneConfig, shallow: bool):
+        self.route, self.terrain, self.profile, self.sc, self.shallow = route, terrain, profile, sc, shallow
+        self.densities = dens = resolve_densities(sc, shallow)
+        self._tree = cKDTree(route.points_enu_m[:, :2])
+        lib = _Builder(terrain, route, profile, sc, shallow, dens, self._tree)
+        k = dens.rock_cover
+        q = 1.79 + 0.152 / max(k, 1e-6)
+        # Only rocks >= clutter_rock_min_m are meshes: their share of the area is k exp(-q D_min).
+        rock_area = k * np.exp(-q * sc.clutter_rock_min_m)
+        rock = lib.library(
+            "rock",
+            rock_area,
+            lambda r, rad: rock_pattern(r, k, sc.clutter_rock_min_m, rad),
+            N_ROCK_PATTERNS,
+            _ROCK_RGB[shallow],
+            1,
+            (0.8, 2.0),
+            0.3,
+        )
+        # Mats and encrusting patches are flat: their shading should not show the fan triangulation.
+        biota = lib.library(
+            "biota", dens.biota_cover, biota_pattern, N_BIOTA_PATTERNS, _BIOTA_RGB[shallow], 3, (0.6, 1.5), 20.0
+        )
+
+        def tri_m2(p: _Pattern | None) -> float:  # expected triangles per m2 of a kind's placements
+            return 0.0 if p is None else p.cover * float(np.mean(p.tris)) / float(np.mean(p.covered))
+
+        # Gravel grains are the bulk of the triangles: thin them to what is left of the budget.
+        gravel_tri_full = dens.gravel_cover * len(_OCTA_F) * PATCH_INNER_COVER / (np.pi * GRAIN_MEAN_D2_M2 / 4)
+        left = max(0.0, dens.triangles_per_m2 - tri_m2(rock) - tri_m2(biota))
+        share = 1.0 if gravel_tri_full <= left else max(0.05, left / max(gravel_tri_full, 1e-9))
+        gravel = lib.library(
+            "gravel",
+            dens.gravel_cover,
+            lambda r, rad: gravel_pattern(r, rad, share),
+            N_GRAVEL_PATTERNS,
+            _GRAVEL_RGB[shallow],
+            2,
+            (0.4, 1.2),
+            1.0,
+        )
+        self.gravel_grain_share = share
+        self._patterns = {"rock": rock, "biota": biota, "gravel": gravel}
+        self.library_meshes, self.library_materials, self.textures = lib.meshes, lib.materials, lib.textures
+        a0, _n0, la, _ln = _terrain_area(terrain)
+        self.n_cells = max(1, int(np.ceil(la / CLUTTER_CELL_M - 1e-9)))
+        # Route samples by cell (debris across the route and scars start from a route sample in the cell).
+        ra = terrain.frame.to_cable(route.points_enu_m[:, :2])[:, 0]
+        cell_of = np.clip(np.floor((ra - a0) / CLUTTER_CELL_M).astype(np.int64), 0, self.n_cells - 1)
+        self._route_order = np.argsort(cell_of, kind="stable")
+        self._route_start = np.searchsorted(cell_of[self._route_order], np.arange(self.n_cells + 1))
+        self._cells: OrderedDict[int, _Cell] = OrderedDict()
+        self.cells_drawn = 0  # cells drawn so far (redraws after eviction included)
+
+    def cell_range_m(self, c: int) -> tuple[float, float]:
+        """Along range [lo, hi) (truth frame) of cell c."""
+        a0, _n0, la, _ln = _terrain_area(self.terrain)
+        return a0 + c * CLUTTER_CELL_M, min(a0 + (c + 1) * CLUTTER_CELL_M, a0 + la)
+
+    def cells_reaching(self, lo: float, hi: float) -> range:
+        """Cells whose items can reach into the along range [lo, hi]."""
+        a0 = self.terrain.a0_m
+        c0 = int(np.floor((lo - CLUTTER_REACH_M - a0) / CLUTTER_CELL_M)) if np.isfinite(lo) else 0
+        c1 = int(np.floor((hi + CLUTTER_REACH_M - a0) / CLUTTER_CELL_M)) if np.isfinite(hi) else self.n_cells - 1
+        return range(max(c0, 0), min(c1, self.n_cells - 1) + 1)
+
+    def _builder(self, c: int) -> _Builder:
+        lo, hi = self.cell_range_m(c)
+        _a0, n0, _la, ln = _terrain_area(self.terrain)
+        b = _Builder(self.terrain, self.route, self.profile, self.sc, self.shallow, self.densities, self._tree, c)
+        b.area = (lo, n0, hi - lo, ln)
+        b.window = (lo - CLUTTER_REACH_M, hi + CLUTTER_REACH_M)
+        b.route_idx = np.sort(self._route_order[self._route_start[c] : self._route_start[c + 1]])
+        b.meshes = list(self.library_meshes)
+        return b
+
+    def draw_cell(self, c: int, kinds: tuple[str, ...] | None = None) -> _Cell:
+        """Draw cell c from scratch (no cache): every kind, or only `kinds` (each kind has its own stream)."""
+        from auvsim.scene.linear import add_debris, add_ripples, add_scars
+
+        want = (lambda k: True) if kinds is None else (lambda k: k in kinds)
+        b = self._builder(c)
+        for kind in _PATCH_KINDS:
+            if want(kind):
+                b.place(kind, self._patterns[kind])
+        counts = {
+            "ripple_patches": add_ripples(b) if want("ripples") else 0,
+            "debris_items": add_debris(b) if want("debris") else 0,
+            "scars": add_scars(b) if want("scars") else 0,
+        }
+        n_lib = len(self.library_meshes)
+        g_mesh = np.concatenate(b.g_mesh) if b.g_mesh else np.zeros(0, int)
+        centre = np.concatenate(b.g_centre) if b.g_centre else np.zeros((0, 2))
+        radius = np.concatenate(b.g_radius) if b.g_radius else np.zeros(0)
+        own = g_mesh[g_mesh >= n_lib]
+        if not np.array_equal(own, np.arange(n_lib, len(b.meshes))):
+            raise AssertionError("each of a cell's own clutter meshes is placed by exactly one geom, in order")
+        along = self.terrain.frame.to_cable(centre)[:, 0] if len(centre) else np.zeros(0)
+        return _Cell(
+            meshes=b.meshes[n_lib:],
+            materials={k: v for k, v in b.materials.items()},
+            geom_mesh=g_mesh,
+            geom_pos=np.concatenate(b.g_pos) if b.g_pos else np.zeros((0, 3)),
+            geom_quat=np.concatenate(b.g_quat) if b.g_quat else np.zeros((0, 4)),
+            geom_centre_xy=centre,
+            geom_radius_m=radius,
+            along_m=np.column_stack([along - radius, along + radius]),
+            placed_m2=dict(b.placed_m2),
+            placed_tris=b.placed_tris,
+            counts=counts,
+        )
+
+    def cell(self, c: int) -> _Cell:
+        """Cell c, drawn on first use and cached (least recently used out beyond CELL_CACHE cells)."""
+        hit = self._cells.get(c)
+        if hit is not None:
+            self._cells.move_to_end(c)
+            return hit
+        got = self.draw_cell(c)
+        self.cells_drawn += 1
+        self._cells[c] = got
+        while len(self._cells) > CELL_CACHE:
+            self._cells.popitem(last=False)
+        return got
+
+    def gather(self, lo: float = -np.inf, hi: float = np.inf, kinds: tuple[str, ...] | None = None) -> Clutter:
+        """A `Clutter` of the geoms whose cull circle reaches the along range [lo, hi], in the whole scene's order.
+
+        With `kinds` the cells are drawn uncached and hold only those kinds (e.g. ('debris',) for the metal the
+        cable tracker senses along the whole route, without meshing the rest).
+        """
+        n_lib = len(self.library_meshes)
+        meshes = list(self.library_meshes)
+        materials = dict(self.library_materials)
+        parts: list[tuple] = []
+        area = 0.0
+        placed_m2 = dict.fromkeys(_PATCH_KINDS, 0.0)
+        placed_tris = 0.0
+        counts = {"ripple_patches": 0, "debris_items": 0, "scars": 0}
+        for c in self.cells_reaching(lo, hi):
+            cc = self.cell(c) if kinds is None else self.draw_cell(c, kinds)
+            c_lo, c_hi = self.cell_range_m(c)
+            area += (c_hi - c_lo) * self.terrain.extent_m[1]
+            for k, v in cc.placed_m2.items():
+                placed_m2[k] += v
+            placed_tris += cc.placed_tris
+            for k, v in cc.counts.items():
+                counts[k] += v
+            keep = (cc.along_m[:, 1] >= lo) & (cc.along_m[:, 0] <= hi)
+            if not keep.any():
+                continue
+            gm = cc.geom_mesh.copy()
+            own = keep & (gm >= n_lib)
+            gm[own] = len(meshes) + np.arange(int(own.sum()))
+            meshes += [cc.meshes[int(m) - n_lib] for m in cc.geom_mesh[own]]
+            materials.update(cc.materials)
+            parts.append(
+                (gm[keep], cc.geom_pos[keep], cc.geom_quat[keep], cc.geom_centre_xy[keep], cc.geom_radius_m[keep])
+            )
+        cols = (
+            list(zip(*parts, strict=True))
+            if parts
+            else [[np.zeros(0, int)], [np.zeros((0, 3))], [np.zeros((0, 4))], [np.zeros((0, 2))], [np.zeros(0)]]
+        )
+        area = max(area, 1e-9)
+        return Clutter(
+            meshes=meshes,
+            materials=materials,
+            textures=self.textures,
+            geom_mesh=np.concatenate(cols[0]).astype(int),
+            geom_pos=np.concatenate(cols[1]),
+            geom_quat=np.concatenate(cols[2]),
+            geom_centre_xy=np.concatenate(cols[3]),
+            geom_radius_m=np.concatenate(cols[4]),
+            densities=self.densities,
+            stats={
+                "triangles_per_m2": placed_tris / area,
+                "gravel_grain_share": self.gravel_grain_share,
+                **counts,
+                **{f"{k}_area_fraction": v / area for k, v in placed_m2.items() if self._patterns[k] is not None},
+            },
+        )
+
+    def whole(self) -> Clutter:
+        """Every cell's clutter: the whole scene's (cells drawn uncached, so a long route holds one copy)."""
+        return self.gather(kinds=_ALL_KINDS)
+
+
+_ALL_KINDS = (*_PATCH_KINDS, "ripples", "debris", "scars")
 
 
 def build_clutter(route: Route, terrain: TerrainGrid, profile: CableProfile, sc: SceneConfig, shallow: bool) -> Clutter:
-    """All clutter of the scene, seeded from `sc.seed` (independent streams per kind)."""
-    dens = resolve_densities(sc, shallow)
-    b = _Builder(terrain, route, profile, sc, shallow, dens)
-    k = dens.rock_cover
-    q = 1.79 + 0.152 / max(k, 1e-6)
-    # Only rocks >= clutter_rock_min_m are meshes: their share of the area is k exp(-q D_min).
-    rock_area = k * np.exp(-q * sc.clutter_rock_min_m)
-    tri_rock = b.patches(
-        "rock",
-        rock_area,
-        lambda r, rad: rock_pattern(r, k, sc.clutter_rock_min_m, rad),
-        N_ROCK_PATTERNS,
-        _ROCK_RGB[shallow],
-        1,
-        (0.8, 2.0),
-        0.3,
-    )
-    # Mats and encrusting patches are flat: their shading should not show the fan triangulation.
-    tri_biota = b.patches(
-        "biota", dens.biota_cover, biota_pattern, N_BIOTA_PATTERNS, _BIOTA_RGB[shallow], 3, (0.6, 1.5), 20.0
-    )
-    # Gravel grains are the bulk of the triangles: thin them to what is left of the budget.
-    gravel_tri_full = dens.gravel_cover * len(_OCTA_F) * PATCH_INNER_COVER / (np.pi * GRAIN_MEAN_D2_M2 / 4)
-    left = max(0.0, dens.triangles_per_m2 - tri_rock - tri_biota)
-    share = 1.0 if gravel_tri_full <= left else max(0.05, left / max(gravel_tri_full, 1e-9))
-    tri_gravel = b.patches(
-        "gravel",
-        dens.gravel_cover,
-        lambda r, rad: gravel_pattern(r, rad, share),
-        N_GRAVEL_PATTERNS,
-        _GRAVEL_RGB[shallow],
-        2,
-        (0.4, 1.2),
-        1.0,
-    )
-    from auvsim.scene.linear import add_debris, add_ripples, add_scars
-
-    n_ripple = add_ripples(b)
-
-    n_debris = add_debris(b)
-    n_scars = add_scars(b)
-    g_mesh = np.concatenate(b.g_mesh) if b.g_mesh else np.zeros(0, int)
-    return Clutter(
-        meshes=b.meshes,
-        materials=b.materials,
-        textures=b.textures,
-        geom_mesh=g_mesh,
-        geom_pos=np.concatenate(b.g_pos) if b.g_pos else np.zeros((0, 3)),
-        geom_quat=np.concatenate(b.g_quat) if b.g_quat else np.zeros((0, 4)),
-        geom_centre_xy=np.concatenate(b.g_centre) if b.g_centre else np.zeros((0, 2)),
-        geom_radius_m=np.concatenate(b.g_radius) if b.g_radius else np.zeros(0),
-        densities=dens,
-        stats={
-            "triangles_per_m2": tri_rock + tri_biota + tri_gravel,
-            "gravel_grain_share": share,
-            "debris_items": n_debris,
-            "scars": n_scars,
-            "ripple_patches": n_ripple,
-            **{f"{k}_area_fraction": v for k, v in b.realised.items()},
-        },
-    )
+    """All clutter of the scene, seeded from `sc.seed` (independent streams per kind and per cell)."""
+    return ClutterSource(route, terrain, profile, sc, shallow).whole()
 
 
 # ---------------------------------------------------------------------------------------------- cache
 
-CLUTTER_VERSION = 2  # bump when the clutter code or its cache layout changes: old cache files then miss
+CLUTTER_VERSION = 3  # bump when the clutter code or its cache layout changes: old cache files then miss
 
 
 def clutter_cache_key(route: Route, terrain: TerrainGrid, profile: CableProfile, sc: SceneConfig, shallow: bool) -> str:
@@ -628,4 +841,4 @@ def cached_clutter(
     return c, False
 
 
-__all__ = ["Clutter", "ClutterMesh", "build_clutter", "cached_clutter", "resolve_densities"]
+__all__ = ["Clutter", "ClutterMesh", "ClutterSource", "build_clutter", "cached_clutter", "resolve_densities"]

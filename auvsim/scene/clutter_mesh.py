@@ -47,11 +47,23 @@ def _terrain_area(terrain: TerrainGrid) -> tuple[float, float, float, float]:
     return terrain.a0_m, terrain.n0_m, la, ln
 
 
-def _candidates(rng: np.random.Generator, terrain: TerrainGrid, n_mean: float) -> np.ndarray:
-    """(N, 2) ENU points: Poisson with mean ~`n_mean` over the terrain, thinned by the patchiness field."""
-    a0, n0, la, ln = _terrain_area(terrain)
+def _candidates(
+    rng: np.random.Generator,
+    terrain: TerrainGrid,
+    n_mean: float,
+    area: tuple[float, float, float, float] | None = None,
+    field_rng: np.random.Generator | None = None,
+) -> np.ndarray:
+    """(N, 2) ENU points: Poisson with mean ~`n_mean` over `area` (a0, n0, la, ln in the truth frame; default the
+    terrain), thinned by the patchiness field drawn from `field_rng` (default: from `rng`).
+
+    A field generator seeded apart from the cell (the same field for every cell) makes the patchiness one smooth
+    field over the whole route however the area is cut into cells.
+    """
+    a0, n0, la, ln = _terrain_area(terrain) if area is None else area
     n_cand = int(rng.poisson(2.0 * n_mean)) if n_mean > 0 else 0
     an = np.column_stack([a0 + la * rng.random(n_cand), n0 + ln * rng.random(n_cand)])
     xy = terrain.frame.to_world(an).reshape(-1, 2)
-    field_rng = np.random.default_rng(rng.integers(2**32))
+    if field_rng is None:
+        field_rng = np.random.default_rng(rng.integers(2**32))
     return xy[rng.random(n_cand) < _patchiness(field_rng, xy)]

@@ -43,10 +43,12 @@ def _pieces(n: int, ds_m: float) -> list[tuple[int, int]]:
 
 
 def _inside(b: _Builder, xy: np.ndarray) -> np.ndarray:
+    """Points on the terrain and within the cell's window (an item reaches no farther than that beyond its cell)."""
     t = b.terrain
     an = t.frame.to_cable(xy)
     la, ln = t.extent_m
-    return (an[:, 0] > t.a0_m) & (an[:, 0] < t.a0_m + la) & (an[:, 1] > t.n0_m) & (an[:, 1] < t.n0_m + ln)
+    lo, hi = max(t.a0_m, b.window[0]), min(t.a0_m + la, b.window[1])
+    return (an[:, 0] > lo) & (an[:, 0] < hi) & (an[:, 1] > t.n0_m) & (an[:, 1] < t.n0_m + ln)
 
 
 def _longest_run(mask: np.ndarray) -> slice:
@@ -73,10 +75,17 @@ def _walk(
     return p - p[m] + ref_xy
 
 
-def _route_point(b: _Builder, rng: np.random.Generator) -> tuple[np.ndarray, float, np.ndarray]:
-    """A random point on the route: position, tangent heading and left normal."""
+def _route_samples(b: _Builder) -> np.ndarray:
+    """The route samples of the cell that have 5 neighbours either side (for the tangent)."""
+    n = len(b.route.points_enu_m)
+    idx = b.route_idx
+    return idx[(idx >= 5) & (idx < n - 5)]
+
+
+def _route_point(b: _Builder, rng: np.random.Generator, samples: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """A random point of the route among `samples`: position, tangent heading and left normal."""
     pts = b.route.points_enu_m[:, :2]
-    i = int(rng.integers(5, len(pts) - 5))
+    i = int(samples[int(rng.integers(0, len(samples)))])
     tan = pts[i + 5] - pts[i - 5]
     h = float(np.arctan2(tan[1], tan[0]))
     return pts[i], h, np.array([-np.sin(h), np.cos(h)])
@@ -112,9 +121,10 @@ def add_debris(b: _Builder) -> int:
     """Linear debris anywhere on the terrain plus items laid across or beside the route; returns the count."""
 
     rng = b.rng(4)
-    la, ln = b.terrain.extent_m
+    a0, n0, la, ln = b.area
+    samples = _route_samples(b)
     n_any = int(rng.poisson(b.dens.debris_per_ha * la * ln / 1e4))
-    n_route = int(rng.poisson(b.dens.debris_crossings_per_100m * b.route.length_m / 100.0))
+    n_route = int(rng.poisson(b.dens.debris_crossings_per_100m * b.route_length_m() / 100.0)) if len(samples) else 0
     names = list(DEBRIS_KINDS)
     p_any = np.array([DEBRIS_KINDS[k][0] for k in names])
     p_route = np.array([DEBRIS_KINDS[k][1] for k in names])
@@ -128,7 +138,7 @@ def add_debris(b: _Builder) -> int:
         d = float(rng.uniform(d0, d1))
         length = float(rng.uniform(l0, l1))
         if on_route:
-            p, h, nrm = _route_point(b, rng)
+            p, h, nrm = _route_point(b, rng, samples)
             if rng.random() < 0.3:  # beside the route, nearly parallel: the hardest negative
                 off = float(rng.uniform(0.4, 3.0)) * (1 if rng.random() < 0.5 else -1)
                 ref, heading = p + off * nrm, h + float(rng.normal(0.0, np.radians(8.0)))
@@ -136,7 +146,6 @@ def add_debris(b: _Builder) -> int:
                 ref, heading = p, h + float(rng.uniform(np.radians(20), np.radians(160)))
             frac = float(rng.uniform(0.2, 0.8))
         else:
-            a0, n0 = b.terrain.a0_m, b.terrain.n0_m
             ref = b.terrain.frame.to_world(np.array([[a0 + la * rng.random(), n0 + ln * rng.random()]]))[0]
             heading, frac = float(rng.uniform(0, 2 * np.pi)), 0.5
         xy = _walk(rng, ref, heading, length, noise, ds, frac)
@@ -151,7 +160,7 @@ def add_debris(b: _Builder) -> int:
         embed = 0.1 if kind == "pipe" else float(rng.uniform(0.1, 0.4))
         rings, radial, faces = _tube_mesh(b, xy, radius, embed, seg)
         rgb = _DEBRIS_RGB[kind][int(rng.integers(len(_DEBRIS_RGB[kind])))] * rng.uniform(0.8, 1.1)
-        mat = f"debris_{kind}_{count:03d}"
+        mat = f"debris_{kind}_c{b.cell:05d}_{count:03d}"
         b.materials[mat] = ((*np.clip(rgb, 0, 1).tolist(), 1.0), "")
         for i0, i1 in _pieces(len(xy), float(np.median(np.diff(s)))):
             v = rings[i0 : i1 + 1].reshape(-1, 3)
@@ -189,7 +198,8 @@ def add_scars(b: _Builder) -> int:
     """Trawl-door scars (straight, across the terrain) and anchor drag marks (short, curved) crossing the route."""
 
     rng = b.rng(5)
-    n = int(rng.poisson(b.dens.scars_per_100m * b.route.length_m / 100.0))
+    samples = _route_samples(b)
+    n = int(rng.poisson(b.dens.scars_per_100m * b.route_length_m() / 100.0)) if len(samples) else 0
     if n == 0:
         return 0
     ripple = ripple_field(b.route.seabed)
@@ -197,11 +207,12 @@ def add_scars(b: _Builder) -> int:
     # Disturbed sediment in the groove is darker (reduced, finer); the berms are spoil of the same sediment.
     b.materials["scar_groove"] = ((0.5, 0.48, 0.47, 1.0), "sediment")
     b.materials["scar_berm"] = ((0.92, 0.92, 0.9, 1.0), "sediment")
-    la, ln = b.terrain.extent_m
+    ln = b.terrain.extent_m[1]
+    la = min(b.terrain.extent_m[0], b.window[1] - b.window[0])
     for si in range(n):
-        p, h, _nrm = _route_point(b, rng)
+        p, h, _nrm = _route_point(b, rng, samples)
         heading = h + float(rng.uniform(np.radians(25), np.radians(155)))
-        if rng.random() < 0.7:  # otter-board scar: straight across the whole terrain
+        if rng.random() < 0.7:  # otter-board scar: straight across the whole terrain (within the cell's window)
             xy = _walk(rng, p, heading, 2.0 * float(np.hypot(la, ln)), 0.0, 0.5, 0.5)
             w, bw, hb = rng.uniform(0.3, 1.0), rng.uniform(0.15, 0.4), rng.uniform(0.03, 0.08)
         else:  # anchor drag: shorter, curving, deeper spoil
@@ -229,7 +240,9 @@ def add_scars(b: _Builder) -> int:
                 idx = len(b.meshes)
                 tex = ripple_texcoords(pv[:, :2], ripple, tile_m)
                 b.meshes.append(
-                    _mesh(f"clutter_scar_{si:03d}_{pi:03d}_{idx}", pv, pf, tex, CLASS_ID["trawl_scar"], mat)
+                    _mesh(
+                        f"clutter_scar_c{b.cell:05d}_{si:03d}_{pi:03d}_{idx}", pv, pf, tex, CLASS_ID["trawl_scar"], mat
+                    )
                 )
                 c = pv[:, :2].mean(axis=0)
                 b.add_geoms([idx], np.zeros(3), [1.0, 0.0, 0.0, 0.0], c, np.max(np.linalg.norm(pv[:, :2] - c, axis=1)))
@@ -252,10 +265,9 @@ def add_ripples(b: _Builder) -> int:
     rng = b.rng(6)
     ripple = ripple_field(b.route.seabed)
     tile_m = b.sc.texture_ripple_periods * ripple.wavelength_m
-    la, ln = b.terrain.extent_m
     r_lo, r_hi = 1.0, 2.5
     mean_area = np.pi * (r_lo**2 + r_lo * r_hi + r_hi**2) / 3.0  # E[pi r^2], r uniform
-    xy = _candidates(rng, b.terrain, b.dens.ripple_cover * la * ln / mean_area)
+    xy = _candidates(rng, b.terrain, b.dens.ripple_cover * b.area_m2 / mean_area, b.area, b.field_rng(6))
     radius = rng.uniform(r_lo, r_hi, len(xy))
     # Patches keep clear of the cable and of the band where the terrain itself carries the ripples (no doubling).
     clear = max(b.cable_r + 0.05, b.sc.relief_halfwidth_m if b.terrain.relief is not None else 0.0)
@@ -289,7 +301,7 @@ def add_ripples(b: _Builder) -> int:
         v, f = v[used], remap[f]
         idx = len(b.meshes)
         tex = ripple_texcoords(v[:, :2], ripple, tile_m)
-        b.meshes.append(_mesh(f"clutter_ripples_{n:04d}", v, f, tex, CLASS_ID["seabed"], "ripple_sand"))
+        b.meshes.append(_mesh(f"clutter_ripples_c{b.cell:05d}_{n:04d}", v, f, tex, CLASS_ID["seabed"], "ripple_sand"))
         b.add_geoms([idx], np.zeros(3), [1.0, 0.0, 0.0, 0.0], [cx, cy], r * np.sqrt(2.0))
         n += 1
     if n:

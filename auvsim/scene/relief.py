@@ -372,6 +372,11 @@ class ReliefTile:
     radius_m: float
 
 
+def relief_block_cells(terrain, tile_m: float) -> int:
+    """Coarse cells per side of a relief block (`relief_tiles` groups cells (i, j) by (i // b, j // b))."""
+    return max(1, int(round(tile_m / max(terrain.da_m, terrain.dn_m))))
+
+
 def relief_tiles(
     terrain, tile_m: float, along_range_m: tuple[float, float] | None = None, sc: SceneConfig | None = None
 ) -> list[ReliefTile]:
@@ -387,7 +392,7 @@ def relief_tiles(
         return []
     k = rel.k
     na, nn = terrain.shape
-    b = max(1, int(round(tile_m / max(terrain.da_m, terrain.dn_m))))
+    b = relief_block_cells(terrain, tile_m)
     keys = (rel.cells_ij[:, 0] // b) * (nn // b + 1) + rel.cells_ij[:, 1] // b
     blocks, inverse = np.unique(keys, return_inverse=True)
     if along_range_m is not None:

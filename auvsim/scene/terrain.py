@@ -44,23 +44,40 @@ class TerrainGrid:
         na, nn = self.shape
         return (na - 1) * self.da_m, (nn - 1) * self.dn_m
 
-    def vertices_enu_m(self) -> np.ndarray:
-        na, nn = self.shape
-        a = self.a0_m + self.da_m * np.arange(na)
+    def _rows(self, rows: tuple[int, int] | None) -> tuple[int, int]:
+        return (0, self.shape[0] - 1) if rows is None else (int(rows[0]), int(rows[1]))
+
+    def vertices_enu_m(self, rows: tuple[int, int] | None = None) -> np.ndarray:
+        """(V, 3) ENU vertices of vertex rows [i0, i1] (default all), row-major: the same floats whatever the rows."""
+        i0, i1 = self._rows(rows)
+        nn = self.shape[1]
+        a = self.a0_m + self.da_m * np.arange(i0, i1 + 1)
         n = self.n0_m + self.dn_m * np.arange(nn)
         aa, nn_ = np.meshgrid(a, n, indexing="ij")
         xy = self.frame.to_world(np.column_stack([aa.ravel(), nn_.ravel()]))
-        return np.column_stack([xy, self.z_m.ravel()])
+        return np.column_stack([xy, self.z_m[i0 : i1 + 1].ravel()])
 
-    def faces(self) -> np.ndarray:
-        na, nn = self.shape
+    def faces(self, rows: tuple[int, int] | None = None) -> np.ndarray:
+        """Triangles of the cells between vertex rows [i0, i1] (default all), indexing `vertices_enu_m(rows)`.
+
+        Lower triangles (00, 10, 11) of every cell first, then the upper ones (00, 11, 01), cells row-major.
+        """
+        i0, i1 = self._rows(rows)
+        na, nn = i1 - i0 + 1, self.shape[1]
         v00 = (np.arange(na - 1)[:, None] * nn + np.arange(nn - 1)[None, :]).ravel()
         v10, v11, v01 = v00 + nn, v00 + nn + 1, v00 + 1
         return np.concatenate([np.column_stack([v00, v10, v11]), np.column_stack([v00, v11, v01])]).astype(np.int32)
 
-    def normals_enu(self) -> np.ndarray:
-        """Smooth per-vertex normals from the grid slopes (rotated from the cable frame to ENU)."""
-        dz_da, dz_dn = np.gradient(self.z_m, self.da_m, self.dn_m)
+    def normals_enu(self, rows: tuple[int, int] | None = None) -> np.ndarray:
+        """Smooth per-vertex normals from the grid slopes (rotated from the cable frame to ENU), rows [i0, i1].
+
+        The slopes are central differences (one-sided at the grid's edges): a block of rows is differenced with
+        one neighbouring row either side and trimmed, so its normals equal the whole grid's bit for bit.
+        """
+        i0, i1 = self._rows(rows)
+        s0, s1 = max(i0 - 1, 0), min(i1 + 1, self.shape[0] - 1)
+        dz_da, dz_dn = np.gradient(self.z_m[s0 : s1 + 1], self.da_m, self.dn_m)
+        dz_da, dz_dn = dz_da[i0 - s0 : i1 - s0 + 1], dz_dn[i0 - s0 : i1 - s0 + 1]
         ax, nx = self.frame.along_axis, self.frame.normal_axis
         grad_xy = dz_da.ravel()[:, None] * ax[None, :] + dz_dn.ravel()[:, None] * nx[None, :]
         nrm = np.column_stack([-grad_xy, np.ones(len(grad_xy))])
@@ -157,8 +174,11 @@ def build_terrain(route: Route, cfg: SceneConfig) -> TerrainGrid:
     """Grid the seabed relief over the search area, as fine as the triangle budget allows."""
     a_min, a_max, n_min, n_max = terrain_bounds_cable_m(route, cfg)
     la, ln = a_max - a_min, n_max - n_min
-    # Two triangles per cell: spacing so that the whole grid stays within the budget.
-    spacing = max(cfg.terrain_min_spacing_m, float(np.sqrt(2.0 * la * ln / cfg.terrain_max_triangles)))
+    # Two triangles per cell: spacing so that `terrain_budget_length_m` of the grid stays within the budget. A longer
+    # route keeps that spacing (a render tile holds only the rows near the camera), so the seabed's resolution
+    # does not degrade with route length; a shorter one spends the whole budget on what it has.
+    budget_la = min(la, cfg.terrain_budget_length_m)
+    spacing = max(cfg.terrain_min_spacing_m, float(np.sqrt(2.0 * budget_la * ln / cfg.terrain_max_triangles)))
     na = max(2, int(np.ceil(la / spacing)) + 1)
     nn = max(2, int(np.ceil(ln / spacing)) + 1)
     da, dn = la / (na - 1), ln / (nn - 1)

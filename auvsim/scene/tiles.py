@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -19,6 +20,7 @@ from auvsim.scene.build import (
     terrain_texture,
 )
 from auvsim.scene.cable import CableProfile, chunk_bounds, close_route_ends, ring_faces, tube_rings
+from auvsim.scene.clutter import ClutterSource
 from auvsim.scene.names import VEHICLE_PREFIX
 
 # Beyond the far clip plane a tile also holds this much: the lamps sit up to ~1 m from the camera, so a shadow
@@ -85,20 +87,16 @@ class TiledScene:
     def __init__(self, route: Route, cfg: Config, *, clutter: bool = True, tile_length_m: float | None = None) -> None:
         sc = cfg.scene
         self.cfg = cfg
-        self.src = scene_source(route, cfg, clutter=clutter)
-        self.route, self.terrain, self.profile, self.clutter = (
-            route,
-            self.src.terrain,
-            self.src.profile,
-            self.src.clutter,
-        )
+        self.src = scene_source(route, cfg, clutter=clutter, lazy_clutter=True)
+        self.route, self.terrain, self.profile = route, self.src.terrain, self.src.profile
+        # Lazy: drawn cell by cell where a tile asks (None without clutter). The cable tracker reads its debris.
+        self.clutter: ClutterSource | None = self.src.clutter_source
         self.physics_model, self.physics_data = self.src.physics_model, self.src.physics_data
         self.camera_name = VEHICLE_PREFIX + "camera"
         self.vehicle_body = VEHICLE_PREFIX + "auv"
-        self.terrain_geom = "terrain"
         self.clutter_margin_m = sc.clutter_cull_margin_m
         self.cache_hit = False
-        self.clutter_cache_hit = self.src.clutter_hit
+        self.clutter_cache_hit = False
         self.tile_length_m = float(sc.tile_length_m if tile_length_m is None else tile_length_m)
         self.hysteresis_m = 0.25 * self.tile_length_m
         self.reach_m = cfg.camera.zfar_m + LAMP_REACH_M + self.hysteresis_m
@@ -117,11 +115,6 @@ class TiledScene:
         self._chunk_along[:, 1] = np.maximum(self._chunk_along[:, 1], along[ends] + pad)
         self._chunk_arc = np.column_stack([self.profile.arc_m[starts], self.profile.arc_m[ends]])
         del along
-        if self.clutter is not None and len(self.clutter.geom_mesh):
-            ca = frame.to_cable(self.clutter.geom_centre_xy)[:, 0]
-            self._clutter_along = np.column_stack([ca - self.clutter.geom_radius_m, ca + self.clutter.geom_radius_m])
-        else:
-            self._clutter_along = np.zeros((0, 2))
         self._texture: np.ndarray | None = None
         self._tile: Scene | None = None
         self._tile_index: int | None = None
@@ -183,18 +176,18 @@ class TiledScene:
             self._texture = terrain_texture(self.route, self.cfg.scene)
         cable = cable_chunk_meshes(self.profile, self.cfg.scene, chunks)
         mounds = self._mounds(chunks)
-        clutter_geoms = None
+        whole = self.tile_length_m <= 0
+        src = self.src
         if self.clutter is not None:
-            cl = self._clutter_along
-            clutter_geoms = np.flatnonzero((cl[:, 1] >= lo) & (cl[:, 0] <= hi))
+            # The tile's clutter: the geoms of the cells near it whose cull circle reaches its range.
+            src = dataclasses.replace(src, clutter=self.clutter.whole() if whole else self.clutter.gather(lo, hi))
         self._tile = render_scene(
-            self.src,
+            src,
             cable,
             self._chunk_arc[chunks],
             mounds,
-            clutter_geoms=clutter_geoms,
             texture_rgb=self._texture,
-            relief_along_m=None if self.tile_length_m <= 0 else (lo, hi),
+            along_m=None if whole else (lo, hi),
         )
         self._tile_index = k
         self.rebuilds += 1
@@ -205,8 +198,6 @@ class TiledScene:
 
     def _mounds(self, chunks: np.ndarray) -> list:
         """`scene_mound_meshes` of the given chunks only: the profile's mound and berm zeroed elsewhere."""
-        import dataclasses
-
         p = self.profile
         if p.mound_m is None or not len(chunks):
             return []

@@ -262,9 +262,15 @@ class CableTracker:
 
 
 def metal_points_xy(clutter) -> np.ndarray:
-    """(M, 2) vertices of the scene's ferrous / conductive linear debris (chain, pipe, disused cable)."""
+    """(M, 2) vertices of the scene's ferrous / conductive linear debris (chain, pipe, disused cable).
+
+    `clutter`: a scene's `Clutter`, or a lazy `ClutterSource` (a tiled scene's), whose debris alone is then drawn
+    along the whole route (the same items, in the same order, as the whole scene's clutter holds).
+    """
     if clutter is None:
         return np.zeros((0, 2))
+    if hasattr(clutter, "gather"):
+        clutter = clutter.gather(kinds=("debris",))
     pts = []
     for mesh in clutter.meshes:
         if any(mesh.material.startswith(f"debris_{k}_") for k in METAL_DEBRIS):
