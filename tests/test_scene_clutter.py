@@ -449,3 +449,63 @@ def test_scour_berms_ramp_down_over_the_scour_length():
     assert berm[0] == pytest.approx(top, rel=0.02)
     assert berm[1] == pytest.approx(0.5 * top, rel=0.05)
     assert 0 < berm[2] < 0.05 * top and berm[3] == 0
+
+
+@pytest.fixture(scope="module")
+def source_parts():
+    from auvsim.scene.cable import cable_profile
+    from auvsim.scene.terrain import build_terrain
+
+    route = reference_route(4)
+    sc = load_config(overrides=["scene.clutter=heavy"]).scene
+    terrain = build_terrain(route, sc)
+    return route, terrain, cable_profile(route, terrain, sc, sc.seed), sc
+
+
+def _cell_arrays(cell):
+    return [cell.geom_mesh, cell.geom_pos, cell.geom_quat, cell.geom_radius_m, *(m.vertices for m in cell.meshes)]
+
+
+def test_a_clutter_cell_is_the_same_whatever_was_drawn_before_and_after_eviction(source_parts, monkeypatch):
+    import auvsim.scene.clutter as clutter_mod
+
+    a = clutter_mod.ClutterSource(*source_parts, shallow=False)
+    b = clutter_mod.ClutterSource(*source_parts, shallow=False)
+    assert a.n_cells >= 4
+    first = {c: _cell_arrays(a.cell(c)) for c in (3, 0, 2)}
+    monkeypatch.setattr(clutter_mod, "CELL_CACHE", 1)
+    for c in (2, 0, 3, 0):  # the other order, cells evicted and drawn again
+        got = _cell_arrays(b.cell(c))
+        assert len(got) == len(first[c]) and all(np.array_equal(x, y) for x, y in zip(got, first[c], strict=True))
+    assert b.cells_drawn == 4 and len(b._cells) == 1
+    # Each cell draws its own: neighbours are different draws, not copies.
+    assert not np.array_equal(first[0][1][:10], first[2][1][:10])
+
+
+def test_cell_items_stay_within_reach_of_their_cell_and_gather_keeps_what_reaches_in(source_parts):
+    from auvsim.scene.clutter import CLUTTER_REACH_M, ClutterSource
+
+    src = ClutterSource(*source_parts, shallow=False)
+    for c in range(src.n_cells):
+        lo, hi = src.cell_range_m(c)
+        along = src.cell(c).along_m
+        assert along.min() >= lo - CLUTTER_REACH_M and along.max() <= hi + CLUTTER_REACH_M
+    whole = src.whole()
+    ca = src.terrain.frame.to_cable(whole.geom_centre_xy)[:, 0]
+    lo, hi = src.cell_range_m(1)[0] + 7.0, src.cell_range_m(1)[0] + 19.0
+    part = src.gather(lo, hi)
+    want = np.flatnonzero((ca + whole.geom_radius_m >= lo) & (ca - whole.geom_radius_m <= hi))
+    assert 0 < len(want) < len(ca)
+    np.testing.assert_array_equal(part.geom_pos, whole.geom_pos[want])
+    kinds = {whole.meshes[m].class_id for m in whole.geom_mesh[want]}
+    assert len(kinds) >= 3  # patches and linear features alike
+
+
+def test_the_tracker_senses_the_same_metal_from_lazy_and_whole_clutter(source_parts):
+    from auvsim.scene.clutter import ClutterSource
+    from auvsim.sensors.cable_tracker import metal_points_xy
+
+    src = ClutterSource(*source_parts, shallow=False)
+    lazy = metal_points_xy(src)
+    assert len(lazy) > 0 and src.cells_drawn == 0  # debris only, drawn uncached
+    np.testing.assert_array_equal(lazy, metal_points_xy(src.whole()))

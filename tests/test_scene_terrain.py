@@ -19,3 +19,41 @@ def test_scalar_height_is_the_array_height_exactly_inside_and_outside_the_grid(p
     assert np.array_equal(arr, one)
     assert np.ptp(arr) > 0.1  # relief, not a flat plane that any formula would match
     assert np.ndim(t.height_m(np.array(xy[0, 0]), np.array(xy[0, 1]))) == 0
+
+
+def test_a_block_of_rows_has_the_whole_grids_vertices_normals_and_faces_bit_for_bit():
+    t = build_terrain(reference_route(4), load_config().scene)
+    na, nn = t.shape
+    v, n, f = t.vertices_enu_m(), t.normals_enu(), t.faces()
+    n_cells = (na - 1) * (nn - 1)
+    for i0, i1 in ((0, 3), (5, 9), (na - 4, na - 1), (0, na - 1)):
+        rows = slice(i0 * nn, (i1 + 1) * nn)
+        assert np.array_equal(t.vertices_enu_m((i0, i1)), v[rows])
+        assert np.array_equal(t.normals_enu((i0, i1)), n[rows])  # central differences across the block's edges
+        # The block's cells, lower triangles then upper, are the whole grid's, shifted to the block's vertices.
+        cells = np.arange(i0 * (nn - 1), i1 * (nn - 1))
+        want = np.concatenate([f[cells], f[cells + n_cells]]) - i0 * nn
+        assert np.array_equal(t.faces((i0, i1)), want)
+    assert not np.allclose(n[:, 2], 1.0)  # sloped: a normal formula that ignored the slope would not pass
+
+
+def _straight_route(length_m: float, tmp_path):
+    from auvsim.routes import route_from_config
+
+    p = tmp_path / f"straight_{length_m:g}.csv"
+    x = np.arange(0.0, length_m + 1e-9, 5.0)
+    p.write_text("x,y\n" + "\n".join(f"{a:.3f},0.0" for a in x) + "\n")
+    cfg = load_config(None, [f"route.file={p}", "route.initial_uncertainty_m=5", "scene.relief_halfwidth_m=0"])
+    return route_from_config(cfg.route), cfg.scene
+
+
+def test_terrain_spacing_stops_growing_with_route_length_beyond_the_budget_length(tmp_path):
+    r_short, sc = _straight_route(100.0, tmp_path)
+    r_mid, _ = _straight_route(sc.terrain_budget_length_m - 2 * sc.terrain_margin_m, tmp_path)
+    r_long, _ = _straight_route(2000.0, tmp_path)
+    t_short, t_mid, t_long = (build_terrain(r, sc) for r in (r_short, r_mid, r_long))
+    # Within the budget length the whole grid spends the triangle budget; a longer route keeps that spacing.
+    assert t_short.da_m < t_mid.da_m
+    assert t_long.da_m == pytest.approx(t_mid.da_m, rel=0.02)
+    assert 2 * np.prod(np.subtract(t_mid.shape, 1)) <= 1.1 * sc.terrain_max_triangles  # (cells rounded up)
+    assert t_long.shape[0] > 5 * t_mid.shape[0]  # the long grid holds its length in rows, not coarser cells

@@ -246,3 +246,26 @@ def test_relief_budget_applies_to_one_tile_not_the_route(tiled_cfg, short_route_
         small = load_config(None, [*short_route_sets, *TILE_SETS, "scene.relief_max_triangles=1000"])
         TiledScene(route, small, clutter=False).build_tile(k)
     assert len(str(err.value).splitlines()) == 1
+
+
+def test_a_long_routes_tile_draws_only_the_clutter_and_terrain_near_it(tmp_path):
+    p = tmp_path / "long.csv"
+    x = np.arange(0.0, 2000.0 + 1e-9, 2.0)
+    p.write_text("x,y\n" + "\n".join(f"{a:.3f},{3.0 * np.sin(a / 70.0):.4f}" for a in x) + "\n")
+    sets = [f"route.file={p}", "route.initial_uncertainty_m=5", "route.depth_m=775", "scene.clutter=typical"]
+    cfg = load_config(None, sets)
+    route = route_from_config(cfg.route)
+    ts = TiledScene(route, cfg, clutter=True)
+    assert ts.clutter.cells_drawn == 0  # nothing drawn until a tile asks
+    k = ts.tile_index(route.points_enu_m[len(route.arc_m) // 2, :2])
+    tile = ts.build_tile(k)
+    lo, hi = ts.tile_range_m(k)
+    assert 0 < ts.clutter.cells_drawn <= len(ts.clutter.cells_reaching(lo, hi)) < ts.clutter.n_cells / 4
+    # The tile's terrain: its blocks near the range, a small share of the route's rows.
+    verts = sum(int(tile.model.mesh_vertnum[int(tile.model.geom_dataid[g])]) for g in tile.terrain_block_ids)
+    rows = ts.terrain.shape[0]
+    assert verts < 0.25 * rows * ts.terrain.shape[1]
+    # The same cells as a short route's: the budget spans scene.terrain_budget_length_m, not the route.
+    la, ln = ts.terrain.extent_m
+    budget_spacing = np.sqrt(2.0 * cfg.scene.terrain_budget_length_m * ln / cfg.scene.terrain_max_triangles)
+    assert ts.terrain.da_m == pytest.approx(budget_spacing, rel=0.05) and la > 5 * cfg.scene.terrain_budget_length_m
