@@ -57,3 +57,18 @@ def test_terrain_spacing_stops_growing_with_route_length_beyond_the_budget_lengt
     assert t_long.da_m == pytest.approx(t_mid.da_m, rel=0.02)
     assert 2 * np.prod(np.subtract(t_mid.shape, 1)) <= 1.1 * sc.terrain_max_triangles  # (cells rounded up)
     assert t_long.shape[0] > 5 * t_mid.shape[0]  # the long grid holds its length in rows, not coarser cells
+
+
+def test_bad_terrain_budget_length_is_a_one_line_error():
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "auvsim", "routes", "--set", "scene.terrain_budget_length_m=0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "scene.terrain_budget_length_m" in lines[0] and "0" in lines[0]

@@ -142,6 +142,13 @@ def test_tile_stays_while_the_camera_is_within_the_hysteresis(tiled_cfg):
     assert ts.rebuilds == 1
     ts.ensure_tile(xy(a0 + ts.tile_length_m + 1.1 * ts.hysteresis_m))
     assert ts._tile_index == 3 and ts.rebuilds == 2
+    # Tile 2 holds its core [a0, a0 + L) and the reach either side.
+    assert ts.tile_range_m(2) == pytest.approx((a0 - ts.reach_m, a0 + ts.tile_length_m + ts.reach_m))
+    # Sub-metre tiles work the same way: half a metre on, the camera is in the next tile.
+    tiny = TiledScene(route, tiled_cfg, clutter=False, tile_length_m=0.5)
+    tiny.ensure_tile(xy(a0 + 0.1))
+    tiny.ensure_tile(xy(a0 + 0.85))
+    assert tiny.rebuilds == 2
 
 
 def test_rendered_mission_on_tiles_matches_the_whole_scene_mission(short_route_sets):

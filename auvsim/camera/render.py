@@ -274,6 +274,16 @@ class CameraRenderer:
         self._rgb = np.empty((h, w, 3), np.uint8)
         self._zbuf = np.empty((h, w), np.float32)
 
+    def release_model(self) -> None:
+        """Free the GL copy of the current model and drop the reference to it; `set_model` uploads the next.
+
+        A tiled scene calls for this before it compiles the next tile, so two render models never coexist.
+        """
+        if self._mjr is not None and self._ctx is not None:
+            self._ctx.make_current()
+            self._mjr.free()
+        self.model = None
+
     def set_model(self, model: mujoco.MjModel) -> None:
         """Draw `model` from now on (a scene tile rebuilt with the same vehicle, lights and textures).
 

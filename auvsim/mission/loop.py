@@ -260,6 +260,8 @@ class Mission(MissionScoring):
         true_pose = camera_pose_from_data(self.phys_model, self.phys_data, self.scene.camera_name, cam_alt)
         est_pose = camera_pose_from_nav(nav, self.phys_model, self.scene.camera_name, mount=self._mount)
         if self.renderer is not None:
+            if self.scene.leaves_tile():
+                self.renderer.release_model()  # the old tile's model goes before the next one compiles
             self.scene.sync()
             # Cable chunks and clutter near the camera only: drawing the whole route's would dominate
             # the frame (a mound shows with its chunk, so the cable never looks unburied).

@@ -99,6 +99,10 @@ class Scene:
         mujoco.mj_comPos(self.model, d)
         mujoco.mj_camlight(self.model, d)
 
+    def leaves_tile(self) -> bool:
+        """Whether the next `sync` compiles a new render model (never: a whole scene is one model)."""
+        return False
+
     def reset_data(self) -> None:
         """Reset the render data and the physics data to qpos0."""
         mujoco.mj_resetData(self.model, self.data)

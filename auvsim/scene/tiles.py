@@ -210,6 +210,10 @@ class TiledScene:
         wanted = set(chunks.tolist())
         return [m for m in scene_mound_meshes(masked, self.terrain, self.route, self.cfg.scene) if m[0] in wanted]
 
+    def leaves_tile(self) -> bool:
+        """Whether the next `sync` compiles a new render model: one exists and the camera left its core."""
+        return self._tile is not None and not self._in_core(self._camera_xy())
+
     def ensure_tile(self, xy_enu_m: np.ndarray | None = None) -> Scene:
         """The render model for the camera at `xy_enu_m` (default: where physics has it), rebuilt if it left the tile."""
         xy = self._camera_xy() if xy_enu_m is None else np.asarray(xy_enu_m, float)[:2]
