@@ -129,6 +129,10 @@ def child(
         # Plus the renderer's upload of each new tile (a new MjrContext: meshes and textures to GL).
         "tile_upload_ms_mean": 1e3 * float(np.mean(mission.renderer_rebind_s)) if mission.renderer_rebind_s else None,
         "route_length_m": float(mission.route.length_m),
+        # The coarse terrain's cell (the seabed's resolution between relief bands): it must not grow with length.
+        "terrain_cell_m": float(max(scene.terrain.da_m, scene.terrain.dn_m)),
+        # Clutter cells drawn (lazily, near the tiles built): a handful whatever the route's length.
+        "clutter_cells_drawn": int(getattr(getattr(scene, "clutter", None), "cells_drawn", 0)),
         "mapper_nodes": int(mission.mapper.n_nodes),
         "sim_s": sim,
         "build_cpu_s": build_cpu,
@@ -278,7 +282,7 @@ def main() -> None:
     print(
         f"{'route':>8} {'nodes':>7} {'sim s':>6} {'build s':>8} {'CPU ms/sim s':>13} {'ratio':>6} "
         f"{'vehicle %':>9} {'mapper %':>8} {'p50 ms':>7} {'p95 ms':>7} {'RSS build MB':>12} {'peak RSS MB':>11} "
-        f"{'tiles':>5} {'ms/tile':>7} {'CPU ms/tile':>11}"
+        f"{'tiles':>5} {'ms/tile':>7} {'CPU ms/tile':>11} {'cell m':>6}"
     )
     for r in rows:
         if "error" in r:
@@ -291,7 +295,8 @@ def main() -> None:
             f"{100 * r['mapper_share']:>7.1f}% "
             f"{r['mapper_p50_ms']:>7.2f} {r['mapper_p95_ms']:>7.2f} {r['peak_rss_after_build_mb']:>12.0f} "
             f"{r['peak_rss_mb']:>11.0f} {r.get('tile_rebuilds', 0):>5d} "
-            f"{(r.get('tile_rebuild_ms_mean') or 0.0):>7.0f} {(r.get('tile_rebuild_cpu_ms_mean') or 0.0):>11.0f}"
+            f"{(r.get('tile_rebuild_ms_mean') or 0.0):>7.0f} {(r.get('tile_rebuild_cpu_ms_mean') or 0.0):>11.0f} "
+            f"{r.get('terrain_cell_m', float('nan')):>6.2f}"
         )
     print(
         f"goals: CPU/sim s at 10 km <= 1.5x of {base['length_km'] if base else '?'} km; peak RSS 10 km <= 1500 MB, "
