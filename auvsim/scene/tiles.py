@@ -22,6 +22,7 @@ from auvsim.scene.build import (
 from auvsim.scene.cable import CableProfile, chunk_bounds, close_route_ends, ring_faces, tube_rings
 from auvsim.scene.clutter import ClutterSource
 from auvsim.scene.names import VEHICLE_PREFIX
+from auvsim.scene.terrain import TerrainGrid
 
 # Beyond the far clip plane a tile also holds this much: the lamps sit up to ~1 m from the camera, so a shadow
 # caster between a lamp and a visible point lies within zfar + 1 m of the camera.
@@ -84,10 +85,20 @@ class TiledScene:
     what the whole scene draws; the model is rebuilt when the camera leaves it (`rebuilds`, `rebuild_s`).
     """
 
-    def __init__(self, route: Route, cfg: Config, *, clutter: bool = True, tile_length_m: float | None = None) -> None:
+    def __init__(
+        self,
+        route: Route,
+        cfg: Config,
+        *,
+        clutter: bool = True,
+        tile_length_m: float | None = None,
+        terrain: TerrainGrid | None = None,
+        profile: CableProfile | None = None,
+    ) -> None:
         sc = cfg.scene
         self.cfg = cfg
-        self.src = scene_source(route, cfg, clutter=clutter, lazy_clutter=True)
+        # `terrain` / `profile`: already built for this route and scene config (auvsim.scene.shared).
+        self.src = scene_source(route, cfg, clutter=clutter, terrain=terrain, profile=profile, lazy_clutter=True)
         self.route, self.terrain, self.profile = route, self.src.terrain, self.src.profile
         # Lazy: drawn cell by cell where a tile asks (None without clutter). The cable tracker reads its debris.
         self.clutter: ClutterSource | None = self.src.clutter_source
