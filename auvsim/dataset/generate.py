@@ -99,12 +99,20 @@ def has_clutter_knob(cfg: Config) -> bool:
     return hasattr(cfg.scene, "clutter")
 
 
-def build_context(
-    cfg_dict: dict[str, Any], route_path: int, cable_diameter_m: float, seed: int, clutter: str | None = None
-) -> RenderContext:
-    """Scene for the route at this cable diameter and clutter preset, and a renderer with image formation."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    from auvsim.camera.render import CameraRenderer
+@dataclass
+class SceneBuild:
+    """A shard's scene without a renderer (no GL context): what a parent process builds once and forks."""
+
+    cfg: Config
+    route: Route
+    scene: Any
+    camera_in_body_m: np.ndarray
+
+
+def build_scene_only(
+    cfg_dict: dict[str, Any], route_path: int, cable_diameter_m: float, clutter: str | None = None
+) -> SceneBuild:
+    """The route's scene at this cable diameter and clutter preset, compiled, with the camera mount measured."""
     from auvsim.scene import build_scene
 
     cfg = config_from_dict(cfg_dict)
@@ -120,6 +128,28 @@ def build_context(
     data.qpos[adr : adr + 7] = [0, 0, 0, 1, 0, 0, 0]
     mujoco.mj_forward(model, data)
     cam_in_body = np.array(data.camera(scene.camera_name).xpos) - np.array(data.body(scene.vehicle_body).xpos)
+    return SceneBuild(cfg, route, scene, cam_in_body)
+
+
+def build_context(
+    cfg_dict: dict[str, Any],
+    route_path: int,
+    cable_diameter_m: float,
+    seed: int,
+    clutter: str | None = None,
+    built: SceneBuild | None = None,
+) -> RenderContext:
+    """Scene for the route at this cable diameter and clutter preset, and a renderer with image formation.
+
+    `built`: that scene already built (`build_scene_only`, e.g. by the parent of a forked worker); only the
+    renderer is made here then.
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from auvsim.camera.render import CameraRenderer
+
+    b = build_scene_only(cfg_dict, route_path, cable_diameter_m, clutter) if built is None else built
+    cfg, route, scene = b.cfg, b.route, b.scene
+    model = scene.model
     # The sensor-noise bank depends on the seed and resolution only, so every worker draws the same one.
     rng = np.random.default_rng([seed, _TAG_NOISE_BANK])
     renderer = CameraRenderer(
@@ -137,7 +167,7 @@ def build_context(
         scene,
         renderer,
         list(renderer.lamps),
-        cam_in_body,
+        b.camera_in_body_m,
         renderer.intr,
         tex,
         str(getattr(cfg.scene, "clutter", "none")),
@@ -170,6 +200,30 @@ def set_render_threads(n: int | None) -> None:
         os.environ[RENDER_THREADS_ENV] = str(int(n))
 
 
+# Scenes built before the worker processes were forked (key: `_context_key`): a forked worker finds its
+# shard's scene here, copy-on-write, and opens only its renderer. Filled by `prebuild_scenes` in the parent.
+PREBUILT_SCENES: dict[tuple, SceneBuild] = {}
+
+
+def _context_key(
+    cfg_dict: dict[str, Any], route_path: int, cable_diameter_m: float, seed: int, clutter: str | None
+) -> tuple:
+    key_dict = repr(sorted((k, sorted(v.items())) for k, v in cfg_dict.items()))
+    return (route_path, cable_diameter_m, seed, key_dict, clutter)
+
+
+def prebuild_scenes(cfg_dict: dict[str, Any], seed: int, scenes: list[tuple[int, float, str | None]]) -> None:
+    """Build (route, cable diameter, clutter) scenes in this process for workers forked afterwards (no GL here)."""
+    for route_path, diameter_m, clutter in scenes:
+        key = _context_key(cfg_dict, route_path, diameter_m, seed, clutter)
+        if key not in PREBUILT_SCENES:
+            PREBUILT_SCENES[key] = build_scene_only(cfg_dict, route_path, diameter_m, clutter)
+
+
+def release_prebuilt_scenes() -> None:
+    PREBUILT_SCENES.clear()
+
+
 def worker_context(
     cfg_dict: dict[str, Any], route_path: int, cable_diameter_m: float, seed: int, clutter: str | None = None
 ) -> RenderContext:
@@ -179,8 +233,7 @@ def worker_context(
     cache: OrderedDict | None = getattr(_local, "cache", None)
     if cache is None:
         cache = _local.cache = OrderedDict()
-    key_dict = repr(sorted((k, sorted(v.items())) for k, v in cfg_dict.items()))
-    key = (route_path, cable_diameter_m, seed, key_dict, clutter)
+    key = _context_key(cfg_dict, route_path, cable_diameter_m, seed, clutter)
     ctx = cache.get(key)
     if ctx is not None:
         cache.move_to_end(key)
@@ -188,7 +241,7 @@ def worker_context(
     while len(cache) >= CONTEXT_CACHE_SIZE:
         _, old = cache.popitem(last=False)
         old.close()
-    ctx = build_context(cfg_dict, route_path, cable_diameter_m, seed, clutter)
+    ctx = build_context(cfg_dict, route_path, cable_diameter_m, seed, clutter, PREBUILT_SCENES.pop(key, None))
     ctx.key = key
     if not getattr(_local, "atexit", False):
         import atexit

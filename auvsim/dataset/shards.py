@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
@@ -393,9 +393,9 @@ def run_shard(
     return rendered
 
 
-def _run_shard_task(job: ShardJob, limit: int | None = None, verify: str = "full") -> tuple[int, int]:
-    """Process-pool / Dask entry point (module level, so spawn and Dask can pickle it)."""
-    return job.shard, run_shard(job, None, limit, verify)
+def _run_shard_task(job: ShardJob, limit: int | None = None, verify: str = "full") -> tuple[int, int, int]:
+    """Process-pool / Dask entry point (module level, so spawn and Dask can pickle it): shard, frames, worker pid."""
+    return job.shard, run_shard(job, None, limit, verify), os.getpid()
 
 
 def _pool_worker_init(owner_pid: int, render_threads: int | None = None) -> None:
@@ -568,6 +568,100 @@ def _split_budget(pending: list[ShardJob], budget: int | None) -> list[tuple[Sha
     return out
 
 
+class WorkerDiedError(DatasetError):
+    """A local worker process died (killed, out of memory or crashed); finished frames are kept."""
+
+
+def scene_key(job: ShardJob) -> tuple[int, float, str | None]:
+    """What a worker's scene depends on within one dataset: shards with the same key share a built scene."""
+    return (job.route, job.cable_diameter_m, job.clutter or None)
+
+
+def pool_start_method() -> str:
+    """'fork' where forking is safe, else 'spawn'.
+
+    A forked worker inherits the scenes the parent built (copy-on-write) instead of importing everything and
+    building its scene again (seconds each). That is safe only while this process holds no GL state: an
+    EGL display or OSMesa context would be shared with the children. The dataset's parent never renders; a
+    process that did (a 1-worker run earlier in the same interpreter, a test session) gets spawn.
+    """
+    import multiprocessing as mp
+    import sys
+
+    if "fork" not in mp.get_all_start_methods():
+        return "spawn"
+    egl = sys.modules.get("mujoco.egl")
+    if egl is not None and getattr(egl, "EGL_DISPLAY", None) is not None:
+        return "spawn"
+    if "mujoco.osmesa" in sys.modules:
+        return "spawn"
+    return "fork"
+
+
+def shared_scenes(work: list[tuple[ShardJob, int | None]], workers: int) -> list[tuple[int, float, str | None]]:
+    """Scenes worth building once in the parent before forking: those that more workers would need than build them.
+
+    With fewer distinct scenes than workers, some workers must share a scene: building it in each of them
+    costs every one of them the build, in parallel; building it once before the fork costs it once and the
+    workers start rendering at once. With as many scenes as workers or more, each worker builds its own, in
+    parallel, and the parent building them in turn would only delay the start.
+    """
+    keys = list(dict.fromkeys(scene_key(j) for j, _ in work))
+    return keys if 0 < len(keys) < min(workers, len(work)) else []
+
+
+class _Dispatcher:
+    """Hands shards to pool workers so that a worker keeps rendering the scenes it already holds.
+
+    Exactly one task per worker is in flight, so the task submitted when one finishes goes to the worker that
+    just became idle (the others are busy). Next for a worker: a shard of a scene it holds; else of a scene no
+    worker holds yet; else one of another worker's scenes with at least two shards left (building a scene
+    costs about as much as rendering a shard, so stealing a last shard gains nothing). Which worker renders a
+    shard changes only the speed: frames are deterministic given the seed.
+    """
+
+    def __init__(self, work: list[tuple[ShardJob, int | None]], shared: list[tuple], keep: int) -> None:
+        self.todo = list(work)
+        self.shared = set(shared)  # built before the fork: every worker holds them
+        self.keep = keep  # scenes a worker's context cache keeps
+        self.held: dict[int, list[tuple]] = {}  # worker pid -> scene keys, most recent last
+        self.claimed: set[tuple] = set(self.shared)  # scenes some worker holds or is building
+
+    def _take(self, pred: Callable[[ShardJob], bool]) -> tuple[ShardJob, int | None] | None:
+        for i, (job, _lim) in enumerate(self.todo):
+            if pred(job):
+                return self.todo.pop(i)
+        return None
+
+    def first(self) -> tuple[ShardJob, int | None] | None:
+        """A task for a worker not heard from yet: a scene nobody builds yet, if any."""
+        got = self._take(lambda j: scene_key(j) in self.shared or scene_key(j) not in self.claimed)
+        got = got or self._take(lambda j: True)
+        if got is not None:
+            self.claimed.add(scene_key(got[0]))
+        return got
+
+    def done(self, pid: int, job: ShardJob) -> None:
+        keys = [k for k in self.held.get(pid, []) if k != scene_key(job)] + [scene_key(job)]
+        self.held[pid] = keys[-self.keep :]
+        self.claimed = set(self.shared).union(*self.held.values())
+
+    def next(self, pid: int, in_flight: list[ShardJob]) -> tuple[ShardJob, int | None] | None:
+        mine = set(self.held.get(pid, [])) | self.shared
+        busy = self.claimed | {scene_key(j) for j in in_flight}
+        left: dict[tuple, int] = {}
+        for j, _ in self.todo:
+            left[scene_key(j)] = left.get(scene_key(j), 0) + 1
+        got = (
+            self._take(lambda j: scene_key(j) in mine)
+            or self._take(lambda j: scene_key(j) not in busy)
+            or self._take(lambda j: left[scene_key(j)] >= 2)
+        )
+        if got is not None:
+            self.claimed.add(scene_key(got[0]))
+        return got
+
+
 def _run_pool(
     pending: list[ShardJob],
     workers: int,
@@ -576,22 +670,63 @@ def _run_pool(
     verify: str = "full",
     render_threads: int | None = None,
 ) -> int:
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    from auvsim.dataset.generate import CONTEXT_CACHE_SIZE, prebuild_scenes, release_prebuilt_scenes
+
+    work = _split_budget(pending, budget)
+    if not work:
+        return 0
+    workers = min(workers, len(work))
+    method = pool_start_method()
+    # Forked workers inherit the scenes built here; spawned ones build every scene themselves.
+    shared = shared_scenes(work, workers) if method == "fork" else []
+    s = work[0][0].settings
     rendered = 0
-    # spawn: a forked child would inherit the parent's GL and MuJoCo state; each process opens its own renderer.
-    pool = ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=get_context("spawn"),
-        initializer=_pool_worker_init,
-        initargs=(os.getpid(), render_threads),
-    )
+    pool = None
     try:
-        futs = [pool.submit(_run_shard_task, j, lim, verify) for j, lim in _split_budget(pending, budget)]
-        for fut in as_completed(futs):
-            _, n = fut.result()
-            rendered += n
-            bar.update(n)
+        prebuild_scenes(s.config, s.seed, shared)
+        pool = ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=get_context(method),
+            initializer=_pool_worker_init,
+            initargs=(os.getpid(), render_threads),
+        )
+        plan = _Dispatcher(work, shared, CONTEXT_CACHE_SIZE)
+        futs: dict[Any, ShardJob] = {}
+        for _ in range(workers):
+            task = plan.first()
+            if task is not None:
+                futs[pool.submit(_run_shard_task, task[0], task[1], verify)] = task[0]
+        # All workers exist now (a fork pool starts them at the first submit): the scenes are theirs.
+        release_prebuilt_scenes()
+        while futs:
+            finished, _ = wait(futs, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                job = futs.pop(fut)
+                try:
+                    _, n, pid = fut.result()
+                except BrokenProcessPool:
+                    raise WorkerDiedError(
+                        f"a dataset worker process died while rendering shard {job.shard} (killed, out of memory "
+                        "or crashed); finished frames are kept: rerun the same command with --resume"
+                    ) from None
+                rendered += n
+                bar.update(n)
+                plan.done(pid, job)
+                task = plan.next(pid, list(futs.values()))
+                if task is not None:
+                    futs[pool.submit(_run_shard_task, task[0], task[1], verify)] = task[0]
+            if not futs and plan.todo:  # the rest was left for stealing that never came: hand it out
+                for _ in range(workers):
+                    task = plan.first()
+                    if task is not None:
+                        futs[pool.submit(_run_shard_task, task[0], task[1], verify)] = task[0]
     except BaseException:
-        stop_pool(pool)
+        release_prebuilt_scenes()
+        if pool is not None:
+            stop_pool(pool)
         raise
     pool.shutdown(wait=True)
     return rendered
@@ -614,7 +749,7 @@ def _run_dask(pending: list[ShardJob], address: str, bar: Any, budget: int | Non
             _run_shard_task, [j for j, _ in work], [lim for _, lim in work], [verify] * len(work), pure=False
         )
         for fut in dask_completed(futs):
-            _, n = fut.result()
+            _, n, _ = fut.result()
             rendered += n
             bar.update(n)
     finally:
