@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -205,3 +206,136 @@ def test_out_of_order_line_and_old_records_without_sizes(reference, copy):
     assert generate_dataset(_settings(copy), progress=False, verify="fast")["rendered"] == 0
     assert generate_dataset(_settings(copy), progress=False, verify="full")["rendered"] == 4
     assert _files(copy) == _files(reference)
+
+
+# --- local pool: forked workers share the parent's scene, shards go to the worker holding their scene ---------
+
+ROOT = Path(__file__).resolve().parents[1]
+_CLI_ARGS = ["dataset", "--frames", "8", "--routes", "4", "--split", "train=4", "--seed", "3", "--depth", "npy",
+             "--shard-size", "4", "--no-progress", "--workers", "2", *[a for s in SMALL for a in ("--set", s)]]  # fmt: skip
+
+# Run in a fresh interpreter (this test process has opened GL, so its own pools spawn): report where scenes
+# were built and which start method the pool used; `die` makes the worker of shard 1 exit as if killed.
+_FRESH = """
+import json, os, sys
+import auvsim.dataset.generate as g
+import auvsim.dataset.shards as sh
+from auvsim.cli import main
+parent, builds = os.getpid(), []
+real_build, real_shard = g.build_scene_only, sh.run_shard
+def build(*a, **k):
+    print("BUILD", "parent" if os.getpid() == parent else "worker", flush=True)
+    return real_build(*a, **k)
+def shard(job, *a, **k):
+    if sys.argv[1] == "die" and job.shard == 1:
+        os._exit(9)
+    return real_shard(job, *a, **k)
+g.build_scene_only, sh.run_shard = build, shard
+print("METHOD", sh.pool_start_method(), flush=True)
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def _fresh(mode: str, out: Path) -> subprocess.CompletedProcess:
+    import os
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, "-c", _FRESH, mode, *_CLI_ARGS, "--out", str(out)]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_forked_workers_build_the_scene_once_and_write_the_same_files(reference, tmp_path):
+    out = tmp_path / "forked"
+    res = _fresh("ok", out)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert "METHOD fork" in lines
+    # One scene (route 4, one diameter and clutter draw), two workers: built once, before the fork.
+    assert [x for x in lines if x.startswith("BUILD")] == ["BUILD parent"]
+    assert _files(out) == _files(reference)
+
+
+def test_a_worker_that_dies_is_one_clear_line_and_a_resume_finishes(reference, tmp_path, capsys):
+    out = tmp_path / "died"
+    res = _fresh("die", out)  # the timeout turns a hang into a failure
+    assert res.returncode == 2
+    err = [x for x in res.stderr.strip().splitlines() if x.startswith("auvsim: error")]
+    assert len(err) == 1 and "worker process died" in err[0] and "shards 0, 1;" in err[0] and "--resume" in err[0]
+    assert main([*_CLI_ARGS, "--out", str(out), "--resume"]) == 0
+    assert _files(out) == _files(reference)
+
+
+def test_pool_start_method_is_spawn_once_this_process_has_opened_gl(reference):
+    import sys
+
+    from auvsim.dataset.shards import pool_start_method
+
+    egl = sys.modules.get("mujoco.egl")
+    assert egl is not None and egl.EGL_DISPLAY is not None  # the reference fixture rendered here
+    assert pool_start_method() == "spawn"
+
+
+def _jobs(keys: list[tuple[int, int]]) -> list:
+    """Shard jobs of (route, number of shards) scenes, in plan order."""
+    from auvsim.dataset.shards import ShardJob
+
+    s = _settings(Path("unused"))
+    jobs = []
+    for route, n in keys:
+        for _ in range(n):
+            jobs.append(ShardJob(s, len(jobs), route, "train", 4 * len(jobs), 4, 0, 4 * n, 0.02 + route / 1000))
+    return jobs
+
+
+def _simulate(keys: list[tuple[int, int]], workers: int, shared: bool) -> dict[int, list[int]]:
+    """Run the dispatcher with workers finishing in turn; returns the routes whose scene each worker built."""
+    from auvsim.dataset.shards import _Dispatcher, scene_key, shared_scenes
+
+    work = [(j, None) for j in _jobs(keys)]
+    pre = shared_scenes(work, workers) if shared else []
+    plan = _Dispatcher(work, pre, keep=3)
+    running = {w: plan.first() for w in range(workers)}
+    built: dict[int, list[int]] = {w: [] for w in range(workers)}
+    held: dict[int, set] = {w: set(pre) for w in range(workers)}
+    done = 0
+    while any(t is not None for t in running.values()):
+        for w in range(workers):
+            task = running[w]
+            if task is None:
+                continue
+            if scene_key(task[0]) not in held[w]:
+                built[w].append(task[0].route)
+                held[w].add(scene_key(task[0]))
+            done += 1
+            plan.done(w, task[0])
+            running[w] = plan.next(w, [t[0] for v, t in running.items() if v != w and t is not None])
+    assert done == len(work) and not plan.todo
+    return built
+
+
+def test_each_scene_is_built_by_one_worker_when_there_are_enough_scenes():
+    built = _simulate([(1, 4), (2, 4), (3, 4), (4, 4)], workers=2, shared=False)
+    routes = sorted(r for b in built.values() for r in b)
+    assert routes == [1, 2, 3, 4]  # today's FIFO pool built every scene in both workers
+    assert all(len(b) == 2 for b in built.values())
+
+
+def test_a_scene_shared_by_more_workers_is_built_before_the_fork():
+    from auvsim.dataset.shards import scene_key, shared_scenes
+
+    work = [(j, None) for j in _jobs([(3, 6)])]
+    assert shared_scenes(work, 2) == [scene_key(work[0][0])] and scene_key(work[0][0])[0] == 3
+    assert shared_scenes(work, 1) == []
+    assert shared_scenes(work[:1], 2) == []  # one shard: only one worker runs
+    two = [(j, None) for j in _jobs([(3, 3), (5, 3)])]
+    assert shared_scenes(two, 2) == [] and len(shared_scenes(two, 3)) == 2
+    assert _simulate([(3, 6)], workers=2, shared=True) == {0: [], 1: []}
+
+
+def test_an_idle_worker_steals_a_scene_only_while_two_or_more_of_its_shards_are_left():
+    built = _simulate([(1, 6), (2, 1)], workers=2, shared=False)
+    # Worker 1 finishes route 2's only shard first and then helps with route 1 (five shards left).
+    assert built == {0: [1], 1: [2, 1]}
+    built = _simulate([(1, 2), (2, 1)], workers=2, shared=False)
+    assert built == {0: [1], 1: [2]}  # one shard of route 1 left: its owner renders it

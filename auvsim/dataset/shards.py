@@ -708,9 +708,11 @@ def _run_pool(
                 try:
                     _, n, pid = fut.result()
                 except BrokenProcessPool:
+                    # The pool cannot say which worker died: name every shard that was being rendered.
+                    shards = ", ".join(str(j.shard) for j in sorted([job, *futs.values()], key=lambda j: j.shard))
                     raise WorkerDiedError(
-                        f"a dataset worker process died while rendering shard {job.shard} (killed, out of memory "
-                        "or crashed); finished frames are kept: rerun the same command with --resume"
+                        f"a dataset worker process died (killed, out of memory or crashed) while rendering "
+                        f"shards {shards}; finished frames are kept: rerun the same command with --resume"
                     ) from None
                 rendered += n
                 bar.update(n)

@@ -122,6 +122,20 @@ def dataset_fps(cfg_dict: dict, route: int, frames: int, seed: int, workers: int
         return frames / (time.perf_counter() - t0)
 
 
+def build_costs(cfg_dict: dict, route: int, seed: int, clutter: str) -> dict:
+    """Wall seconds of the fixed cost a dataset pays per scene: the scene build (what a forking pool does once,
+    in the parent) and the renderer (GL context, model upload, image formation: every worker's own)."""
+    from auvsim.dataset.generate import build_context, build_scene_only
+
+    t0 = time.perf_counter()
+    built = build_scene_only(cfg_dict, route, BARE_DIAMETER_M, clutter)
+    t1 = time.perf_counter()
+    ctx = build_context(cfg_dict, route, BARE_DIAMETER_M, seed, clutter, built)
+    t2 = time.perf_counter()
+    ctx.close()
+    return {"scene_s": t1 - t0, "renderer_s": t2 - t1}
+
+
 def _cpu_s() -> float:
     t = os.times()
     return t.user + t.system + t.children_user + t.children_system
@@ -132,6 +146,9 @@ def _child(args: argparse.Namespace) -> None:
     c0 = _cpu_s()
     if args.child == "steady":
         print(json.dumps(steady_state(d, args.route, min(args.frames, 60), args.seed)))
+        return
+    if args.child == "build":
+        print(json.dumps(build_costs(d, args.route, args.seed, args.clutter)))
         return
     if args.child == "bare":
         fps = bare_render_fps(d, args.route, args.frames, args.seed)
@@ -159,7 +176,7 @@ def main() -> None:
     ap.add_argument("--route", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--clutter", default="typical", help="scene.clutter preset (ignored where the knob is absent)")
-    ap.add_argument("--child", choices=("bare", "dataset", "steady"), help=argparse.SUPPRESS)
+    ap.add_argument("--child", choices=("bare", "dataset", "steady", "build"), help=argparse.SUPPRESS)
     ap.add_argument("--workers", type=int, default=1, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -194,11 +211,29 @@ def main() -> None:
             f"{fps[workers]['cpu_fps']:.1f} per CPU second (ratio {fps[workers]['cpu_fps'] / base_cpu:.2f})"
         )
     print(f"2 workers / 1 worker, wall clock: {fps[2]['fps'] / fps[1]['fps']:.2f}x (goal >= 1.6x)")
+    print(
+        f"SUMMARY 1 worker {fps[1]['fps']:.1f} fps, 2 workers {fps[2]['fps']:.1f} fps, bare {base:.1f} fps; "
+        f"ratios to bare {fps[1]['fps'] / base:.2f} / {fps[2]['fps'] / base:.2f} (goal >= 0.5); "
+        f"2w/1w {fps[2]['fps'] / fps[1]['fps']:.2f}x (goal >= 1.6x)"
+    )
+    # Not the dataset's default: one worker whose llvmpipe rasterises on every core (what a lone worker could use).
+    lp = _run("dataset", args, str(os.cpu_count()), 1)
+    print(
+        f"(1 worker with LP_NUM_THREADS={os.cpu_count()}, not the default: {lp['fps']:.1f} fps wall, ratio to bare "
+        f"{lp['fps'] / base:.2f}; 2 default workers / this {fps[2]['fps'] / lp['fps']:.2f}x)"
+    )
     st = _run("steady", args, "0")
     print(
         f"steady state (one scene, no start-up), CPU ms per frame: labelled frame {st['ours_ms']:.1f}, "
         f"bare RGB+depth+segmentation {st['bare_ms']:.1f}, ratio bare/labelled {st['bare_ms'] / st['ours_ms']:.2f}"
         " (goal >= 0.5)"
+    )
+    b = _run("build", args, "0")
+    n1 = args.frames * st["ours_ms"] / 1e3
+    print(
+        f"fixed cost per scene, wall: scene build {b['scene_s']:.2f} s (a forking pool pays it once, before the "
+        f"fork), renderer {b['renderer_s']:.2f} s (every worker); {args.frames} labelled frames at the steady "
+        f"CPU cost: {n1:.1f} s of work"
     )
 
 
