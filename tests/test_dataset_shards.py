@@ -109,8 +109,9 @@ def test_same_size_overwrite_is_caught_by_the_full_check_only(reference, copy):
 def test_fast_check_finds_truncation_and_missing_files(reference, copy):
     _damage(copy, "truncate png")
     _damage(copy, "delete image")
+    _damage(copy, "truncate npy")
     res = generate_dataset(_settings(copy), progress=False, verify="fast")
-    assert res["rendered"] == 2
+    assert res["rendered"] == 3
     assert _files(copy) == _files(reference)
 
 
@@ -312,6 +313,13 @@ def _simulate(keys: list[tuple[int, int]], workers: int, shared: bool) -> dict[i
             running[w] = plan.next(w, [t[0] for v, t in running.items() if v != w and t is not None])
     assert done == len(work) and not plan.todo
     return built
+
+
+def test_default_split_of_two_routes_trains_on_the_first_and_tests_on_the_second():
+    from auvsim.dataset.shards import default_split
+
+    assert default_split((2, 5)) == {"train": (2,), "test": (5,)}
+    assert default_split((2, 5, 1)) == {"train": (2,), "val": (5,), "test": (1,)}
 
 
 def test_each_scene_is_built_by_one_worker_when_there_are_enough_scenes():

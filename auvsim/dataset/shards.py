@@ -497,6 +497,8 @@ def generate_dataset(
     "full", see `_record_ok`, and damaged ones are rendered again), "overwrite" (emptied first) or "new"
     (refused). `render_threads` sets llvmpipe's rasteriser threads (LP_NUM_THREADS) in each local worker;
     None keeps the environment's value or the default 0 (see `set_render_threads`); files do not depend on it.
+    `workers` > 1: a local pool, forked where that is safe (`pool_start_method`), after building the scenes
+    that several workers share (`shared_scenes`); files do not depend on the number of workers either.
     Returns {'rendered': frames rendered now, 'complete': bool, 'stats': ... when complete}.
     """
     if settings.frames < 1:
