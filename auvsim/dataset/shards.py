@@ -400,11 +400,16 @@ def _run_shard_task(job: ShardJob, limit: int | None = None, verify: str = "full
 
 def _pool_worker_init(owner_pid: int, render_threads: int | None = None) -> None:
     """Pool worker start-up: die with the parent, one-line warnings, llvmpipe's threads before the first GL context."""
+    import signal
+
     from auvsim.cli import install_one_line_warnings
     from auvsim.procs import die_with_parent, ignore_sigint
 
     die_with_parent(owner_pid)  # never a renderer left writing frames after its parent is gone
     ignore_sigint()
+    # A forked worker inherits the CLI's SIGTERM-as-interrupt handler: stopping the pool (terminate) must end
+    # it quietly, as it ends a spawned one, not print a traceback from the middle of a frame.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     install_one_line_warnings()
     set_render_threads(render_threads)
     # One core per worker: OpenCV's own thread pool (a thread per core by default) would make the workers
