@@ -320,6 +320,7 @@ def test_default_split_of_two_routes_trains_on_the_first_and_tests_on_the_second
 
     assert default_split((2, 5)) == {"train": (2,), "test": (5,)}
     assert default_split((2, 5, 1)) == {"train": (2,), "val": (5,), "test": (1,)}
+    assert default_split((5, 4, 3, 2, 1)) == {"train": (1, 3, 4), "val": (2,), "test": (5,)}  # deep and shallow
 
 
 def test_each_scene_is_built_by_one_worker_when_there_are_enough_scenes():
