@@ -13,12 +13,23 @@ from auvsim.config import load_config
 from auvsim.routes import reference_route
 from auvsim.scene import CableCacheWarning, build_scene
 
-SMALL = ["scene.terrain_max_triangles=2000", "scene.texture_size_px=16"]
+# ripple relief and clutter left out (build_scene(clutter=False) keeps the cable and its fouling): the cable mesh
+# cache is what these tests exercise, and a build takes ~0.26 s instead of ~2.4 s
+SMALL = ["scene.terrain_max_triangles=2000", "scene.texture_size_px=16", "scene.relief_halfwidth_m=0"]
 
 
 @pytest.fixture(scope="module")
 def route():
     return reference_route(1)
+
+
+@pytest.fixture(scope="module")
+def good_entry(route, tmp_path_factory):
+    """One good cache entry (its file name and bytes) and the mesh vertices of the scene built with it."""
+    d = tmp_path_factory.mktemp("good_cache")
+    good = build_scene(route, load_config(None, SMALL), cache_dir=d, clutter=False)
+    p = _entry(d)
+    return p.name, p.read_bytes(), good.model.mesh_vert.copy()
 
 
 def _entry(d):
@@ -57,21 +68,22 @@ DAMAGE = {
 
 
 @pytest.mark.parametrize("damage", list(DAMAGE))
-def test_bad_entry_with_the_right_key_is_rebuilt(route, tmp_path, damage):
+def test_bad_entry_with_the_right_key_is_rebuilt(route, good_entry, tmp_path, damage):
     cfg = load_config(None, SMALL)
-    good = build_scene(route, cfg, cache_dir=tmp_path)
+    name, raw, good_vert = good_entry
+    (tmp_path / name).write_bytes(raw)  # each case damages its own copy of the module's good entry
     path = _entry(tmp_path)
     _rewrite(path, **DAMAGE[damage])
     with pytest.warns(CableCacheWarning) as got:
-        again = build_scene(route, cfg, cache_dir=tmp_path)
+        again = build_scene(route, cfg, cache_dir=tmp_path, clutter=False)
     (w,) = got
     msg = str(w.message)
     assert msg.startswith(f"{path}: cable mesh cache is corrupt") and "rebuilding" in msg and "\n" not in msg
     assert not again.cache_hit
-    assert np.array_equal(again.model.mesh_vert, good.model.mesh_vert)
+    assert np.array_equal(again.model.mesh_vert, good_vert)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CableCacheWarning)
-        assert build_scene(route, cfg, cache_dir=tmp_path).cache_hit
+        assert build_scene(route, cfg, cache_dir=tmp_path, clutter=False).cache_hit
 
 
 def test_cli_prints_the_cache_warning_on_one_line(route, tmp_path):
