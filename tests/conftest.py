@@ -28,3 +28,24 @@ def short_route_sets(short_route_csv):
         "route.depth_m=15",
         "route.initial_uncertainty_m=1.5",
     ]
+
+
+@pytest.fixture
+def auvsim_cli(capsys):
+    """Run `auvsim ARGV` in this interpreter: (exit status, stderr).
+
+    The one-line error handling lives in `auvsim.cli.main`, so this checks what `python -m auvsim ARGV` prints
+    without the ~1 s interpreter start per case; the tests that start a real `python -m auvsim` (test_cli.py,
+    test_mission_cli.py) keep the entry point and start-up noise covered.
+    """
+    from auvsim.cli import main
+
+    def run(argv):
+        capsys.readouterr()
+        try:
+            rc = main([str(a) for a in argv])
+        except SystemExit as exc:  # argparse's own exits, were any to escape main
+            rc = exc.code
+        return rc, capsys.readouterr().err
+
+    return run

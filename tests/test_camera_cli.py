@@ -1,8 +1,5 @@
 """Bad camera / water knobs on the command line: one line naming the field, exit status 2."""
 
-import subprocess
-import sys
-
 import pytest
 
 
@@ -17,10 +14,8 @@ import pytest
         ("camera.bit_depth=12", "camera.bit_depth"),
     ],
 )
-def test_bad_optics_knobs_exit_2_naming_the_field(setting, field):
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", setting], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0] and "Traceback" not in proc.stderr
+def test_bad_optics_knobs_exit_2_naming_the_field(auvsim_cli, setting, field):
+    rc, err = auvsim_cli(["routes", "--set", setting])
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in err

@@ -40,12 +40,12 @@ def test_routes_table_and_plot(tmp_path, capsys):
         ["run", "--set", "vehicle.tick=fortran"],
     ],
 )
-def test_user_errors_exit_2_one_line(argv):
-    proc = subprocess.run([sys.executable, "-m", "auvsim", *argv], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
+def test_user_errors_exit_2_one_line(auvsim_cli, argv):
+    rc, err = auvsim_cli(argv)
+    assert rc == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("auvsim: error:")
-    assert "Traceback" not in proc.stderr
+    assert "Traceback" not in err
 
 
 def test_run_out_that_is_a_file_is_a_one_line_error(tmp_path):
@@ -93,19 +93,16 @@ def test_routes_honours_route_file(tmp_path, capsys):
         ("x,y\n0,0\n130000,0\n", "up to 120 km"),
     ],
 )
-def test_bad_route_files_are_one_line_errors(tmp_path, text, needle):
+def test_bad_route_files_are_one_line_errors(auvsim_cli, tmp_path, text, needle):
     p = _route_csv(tmp_path, text)
     for cmd in ("routes", "run"):
-        proc = subprocess.run(
-            [sys.executable, "-m", "auvsim", cmd, "--set", f"route.file={str(p)!r}", "--out", str(tmp_path / "o")]
+        rc, err = auvsim_cli(
+            [cmd, "--set", f"route.file={str(p)!r}", "--out", str(tmp_path / "o")]
             if cmd == "run"
-            else [sys.executable, "-m", "auvsim", cmd, "--set", f"route.file={str(p)!r}"],
-            capture_output=True,
-            text=True,
-            timeout=120,
+            else [cmd, "--set", f"route.file={str(p)!r}"]
         )
-        assert proc.returncode == 2, proc.stderr
-        lines = proc.stderr.strip().splitlines()
+        assert rc == 2, err
+        lines = err.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0] and str(p) in lines[0]
 
 

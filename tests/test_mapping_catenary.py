@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -176,12 +174,10 @@ def test_main_prints_a_table_and_json(capsys):
         ("mapper.friction_coeff=0", "mapper.friction_coeff"),
     ],
 )
-def test_bad_growth_knobs_are_one_line_errors(setting, field):
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", setting], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
+def test_bad_growth_knobs_are_one_line_errors(auvsim_cli, setting, field):
+    rc, err = auvsim_cli(["routes", "--set", setting])
+    assert rc == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("auvsim: error:") and field in lines[0]
 
 

@@ -414,19 +414,11 @@ def test_prior_map_error_model_takes_the_priors_stated_sigma_and_correlation():
 
 
 @pytest.mark.parametrize("value", ["stated", "prior-map"])
-def test_bad_prior_error_model_is_one_line_exit_2(value):
-    import subprocess
-    import sys
-
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "run", "--set", f"mapper.prior_error_model={value}"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1
-    assert "mapper.prior_error_model" in lines[0] and "prior_map" in lines[0] and "Traceback" not in proc.stderr
+def test_bad_prior_error_model_is_one_line_exit_2(auvsim_cli, value):
+    rc, err = auvsim_cli(["run", "--set", f"mapper.prior_error_model={value}"])
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1
+    assert "mapper.prior_error_model" in lines[0] and "prior_map" in lines[0] and "Traceback" not in err
 
 
 @pytest.mark.parametrize("model", ["prior_map", "config"])

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-import sys
 
 import gtsam
 import numpy as np
@@ -204,13 +202,11 @@ def _fly_along(m: CableMapper, path: np.ndarray, b: float, s: float, seed: int =
         ("mapper.nav_heading_share=1.5", "mapper.nav_heading_share = 1.5: accepted range is [0, 1]"),
     ],
 )
-def test_bad_nav_bias_knobs_exit_2_with_one_line_naming_the_field(override, fragment):
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", override], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in proc.stderr
+def test_bad_nav_bias_knobs_exit_2_with_one_line_naming_the_field(auvsim_cli, override, fragment):
+    rc, err = auvsim_cli(["routes", "--set", override])
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in err
 
 
 def test_defaults_keep_the_bias_states_off_for_both_planners():

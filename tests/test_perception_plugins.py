@@ -1,7 +1,6 @@
 """Plug-in detectors: loading by module:Class and by entry point, the interface adapter, errors, missions using one."""
 
 import json
-import subprocess
 import sys
 
 import numpy as np
@@ -146,15 +145,15 @@ def test_make_detector_builds_the_plugin(plugin_module):
 
 
 @pytest.mark.parametrize("cmd", ["run", "eval-detector"])
-def test_bad_plugin_path_on_the_command_line_is_exit_2_one_line(tmp_path, cmd):
-    args = [sys.executable, "-m", "auvsim", cmd]
+def test_bad_plugin_path_on_the_command_line_is_exit_2_one_line(auvsim_cli, tmp_path, cmd):
+    args = [cmd]
     if cmd == "run":
         args += ["--set", "detector.kind=nosuchmodule_xyz:Det", "--out", str(tmp_path / "run")]
     else:
         args += ["--detector", "nosuchmodule_xyz:Det", "--frames", "1", "--water", "II", "--altitude", "1.5"]
-    out = subprocess.run(args, capture_output=True, text=True, timeout=120)
-    lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
-    assert out.returncode == 2 and len(lines) == 1, out.stderr
+    rc, err = auvsim_cli(args)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1, err
     assert "cannot import module 'nosuchmodule_xyz'" in lines[0]
 
 

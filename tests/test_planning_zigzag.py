@@ -1,8 +1,5 @@
 """Planner: eqs. 1-2 bearings, alternating legs to the opposite bound, return waypoint, tracking."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -267,13 +264,11 @@ def test_improved_backtracks_after_refind_past_frontier():
         ("planner.backtrack_to_start=maybe", "planner.backtrack_to_start = 'maybe': expected true or false"),
     ],
 )
-def test_bad_switch_values_exit_2_with_one_line_naming_the_field(override, fragment):
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", override], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in proc.stderr
+def test_bad_switch_values_exit_2_with_one_line_naming_the_field(auvsim_cli, override, fragment):
+    rc, err = auvsim_cli(["routes", "--set", override])
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in err
 
 
 def test_kind_moves_defaults_but_explicit_values_win(tmp_path):

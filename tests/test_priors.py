@@ -1,8 +1,5 @@
 """Prior models: the as-laid record's offset, shape, correlated error and stretch; reproducibility; CLI errors."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -152,13 +149,11 @@ def test_default_prior_model_is_the_paper_one():
         ("displacement.as_laid_stretch_frac=big", "displacement.as_laid_stretch_frac"),
     ],
 )
-def test_bad_prior_knobs_are_one_line_exit_2(setting, field):
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "run", "--set", setting], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0] and "Traceback" not in proc.stderr
+def test_bad_prior_knobs_are_one_line_exit_2(auvsim_cli, setting, field):
+    rc, err = auvsim_cli(["run", "--set", setting])
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in err
 
 
 def test_paper_model_shape_error_std_and_rotation_bound():

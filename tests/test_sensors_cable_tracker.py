@@ -2,8 +2,6 @@
 
 import csv
 import json
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -282,14 +280,14 @@ def test_camera_only_has_no_tracker_metrics(tracker_route):
         ("tracker.rate_hz=2.5", "tracker.rate_hz"),
     ],
 )
-def test_bad_tracker_parameters_are_one_line_errors(tracker_route, tmp_path, setting, field):
-    cmd = [sys.executable, "-m", "auvsim", "run", "--set", f"route.file={json.dumps(str(tracker_route))}"]
+def test_bad_tracker_parameters_are_one_line_errors(auvsim_cli, tracker_route, tmp_path, setting, field):
+    cmd = ["run", "--set", f"route.file={json.dumps(str(tracker_route))}"]
     cmd += ["--set", "route.initial_uncertainty_m=1.5", "--set", "run.time_limit_s=2", "--set", "tracker.use=both"]
     cmd += ["--set", setting, "--json", "--out", str(tmp_path / "run")]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert p.returncode == 2, p.stderr
-    lines = [ln for ln in p.stderr.strip().splitlines() if ln]
-    assert len(lines) == 1 and field in lines[0] and "Traceback" not in p.stderr
+    rc, err = auvsim_cli(cmd)
+    assert rc == 2, err
+    lines = [ln for ln in err.strip().splitlines() if ln]
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in err
 
 
 def test_an_oracle_mission_with_a_tracker_builds_the_clutter_it_can_feel(tracker_route):

@@ -409,15 +409,10 @@ def test_works_with_a_prefixed_attached_vehicle():
         ("vehicle.heave_pitch_crossflow=maybe", "vehicle.heave_pitch_crossflow"),
     ],
 )
-def test_bad_hull_options_are_one_line_errors(setting, field):
-    import subprocess
-    import sys
-
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", setting], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
+def test_bad_hull_options_are_one_line_errors(auvsim_cli, setting, field):
+    rc, err = auvsim_cli(["routes", "--set", setting])
+    assert rc == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("auvsim: error:") and field in lines[0]
 
 
