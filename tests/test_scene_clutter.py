@@ -16,6 +16,10 @@ from auvsim.scene import build_scene
 from auvsim.scene.clutter import resolve_densities, rock_diameters
 from auvsim.scene.clutter_presets import PRESETS, preset_densities
 
+# Tests of the clutter cache and budget leave the ripple relief out (clutter still lies on the terrain): ~1.4 s a
+# build of route 4 instead of ~2.5 s.
+NO_RELIEF = ["scene.relief_halfwidth_m=0"]
+
 
 @pytest.fixture(scope="module")
 def heavy():
@@ -231,20 +235,25 @@ def test_no_mound_when_its_height_is_zero():
 
 @pytest.mark.parametrize("preset", ["none", "light", "heavy"])
 @pytest.mark.parametrize("path", [1, 4])
-def test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path):
+def test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path, request):
     """The default preset is stepped on every route in test_scene_build; here the others, deep and shallow."""
-    s = build_scene(reference_route(path), load_config(overrides=[f"scene.clutter={preset}"]), cache_dir=None)
-    mujoco.mj_resetData(s.model, s.data)
-    mujoco.mj_step(s.model, s.data, nstep=int(round(1.0 / s.model.opt.timestep)))
-    assert all(int(w.number) == 0 for w in s.data.warning)
-    assert np.isfinite(s.data.qpos).all()
+    if (preset, path) == ("heavy", 1):  # the module's heavy scene is this build: step fresh data of its model
+        model = request.getfixturevalue("heavy").model
+    else:
+        model = build_scene(
+            reference_route(path), load_config(overrides=[f"scene.clutter={preset}"]), cache_dir=None
+        ).model
+    data = mujoco.MjData(model)  # as mj_resetData: the model's initial state
+    mujoco.mj_step(model, data, nstep=int(round(1.0 / model.opt.timestep)))
+    assert all(int(w.number) == 0 for w in data.warning)
+    assert np.isfinite(data.qpos).all()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["none", "light", "heavy"])
 @pytest.mark.parametrize("path", [2, 3, 5])
 def test_every_preset_steps_on_the_other_routes(preset, path):
-    test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path)
+    test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path, None)
 
 
 def test_cable_fouling_changes_the_cable_texture_only():
@@ -264,7 +273,7 @@ def test_cable_fouling_changes_the_cable_texture_only():
 
 def test_clutter_cache_hits_with_the_same_scene_and_misses_on_a_knob(tmp_path):
     route = reference_route(4)
-    cfg = load_config()
+    cfg = load_config(overrides=NO_RELIEF)
     a = build_scene(route, cfg, cache_dir=tmp_path)
     b = build_scene(route, cfg, cache_dir=tmp_path)
     assert not a.clutter_cache_hit and b.clutter_cache_hit
@@ -272,20 +281,31 @@ def test_clutter_cache_hits_with_the_same_scene_and_misses_on_a_knob(tmp_path):
     assert np.array_equal(a.model.geom_pos, b.model.geom_pos)
     assert np.array_equal(a.geom_class, b.geom_class)
     assert np.array_equal(a.model.tex_data, b.model.tex_data)
-    c = build_scene(route, load_config(overrides=["scene.cable_fouling=0.9"]), cache_dir=tmp_path)
+    c = build_scene(route, load_config(overrides=[*NO_RELIEF, "scene.cable_fouling=0.9"]), cache_dir=tmp_path)
     assert not c.clutter_cache_hit
     assert not np.array_equal(c.model.tex_data, a.model.tex_data)
 
 
+@pytest.fixture(scope="module")
+def good_clutter_cache(tmp_path_factory):
+    """A cache folder (cable and clutter entries) of route 4 and the geom positions of the scene built with it."""
+    d = tmp_path_factory.mktemp("good_cache")
+    good = build_scene(reference_route(4), load_config(overrides=NO_RELIEF), cache_dir=d)
+    return d, good.model.geom_pos.copy()
+
+
 @pytest.mark.parametrize("damage", ["truncate", "flipped"])
-def test_corrupt_clutter_cache_is_rebuilt_with_a_warning(tmp_path, damage):
+def test_corrupt_clutter_cache_is_rebuilt_with_a_warning(good_clutter_cache, tmp_path, damage):
+    import shutil
     import warnings
 
     from auvsim.scene import CableCacheWarning
 
     route = reference_route(4)
-    cfg = load_config()
-    good = build_scene(route, cfg, cache_dir=tmp_path)
+    cfg = load_config(overrides=NO_RELIEF)
+    src, good_geom_pos = good_clutter_cache
+    tmp_path = tmp_path / "cache"
+    shutil.copytree(src, tmp_path)  # each case damages its own copy
     (path,) = sorted((tmp_path / "clutter").glob("*.npz"))
     raw = path.read_bytes()
     mid = len(raw) // 2
@@ -293,7 +313,7 @@ def test_corrupt_clutter_cache_is_rebuilt_with_a_warning(tmp_path, damage):
     with pytest.warns(CableCacheWarning, match="clutter cache .* corrupt"):
         again = build_scene(route, cfg, cache_dir=tmp_path)
     assert not again.clutter_cache_hit
-    assert np.array_equal(again.model.geom_pos, good.model.geom_pos)
+    assert np.array_equal(again.model.geom_pos, good_geom_pos)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CableCacheWarning)
         assert build_scene(route, cfg, cache_dir=tmp_path).clutter_cache_hit
@@ -347,10 +367,14 @@ def test_placed_cover_matches_the_requested_densities(heavy):
 def test_triangle_budget_thins_the_gravel():
     route = reference_route(4)
     free = build_scene(
-        route, load_config(overrides=["scene.clutter=heavy", "scene.clutter_triangles_per_m2=1e6"]), cache_dir=None
+        route,
+        load_config(overrides=[*NO_RELIEF, "scene.clutter=heavy", "scene.clutter_triangles_per_m2=1e6"]),
+        cache_dir=None,
     )
     tight = build_scene(
-        route, load_config(overrides=["scene.clutter=heavy", "scene.clutter_triangles_per_m2=400"]), cache_dir=None
+        route,
+        load_config(overrides=[*NO_RELIEF, "scene.clutter=heavy", "scene.clutter_triangles_per_m2=400"]),
+        cache_dir=None,
     )
     assert free.clutter.stats["gravel_grain_share"] == 1.0
     assert tight.clutter.stats["gravel_grain_share"] < 0.5
