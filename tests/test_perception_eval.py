@@ -266,7 +266,9 @@ def test_contact_sheet_writes_a_captioned_4x4_png(tmp_path, capsys):
 
     path = tmp_path / "sheet.png"
     args = ["eval-detector", "--contact-sheet", str(path), "--detector", "oracle", "--json"]
-    assert main([*args, *SET]) == 0
+    # ripple relief off: the sheet's layout, captions and verdicts are checked here, and each of its four clutter
+    # presets builds a scene (~1 s less each without the relief)
+    assert main([*args, *SET, "--set", "scene.relief_halfwidth_m=0"]) == 0
     rows = json.loads(capsys.readouterr().out)
     img = cv2.imread(str(path))
     tw, th = cs.TILE_PX
