@@ -69,7 +69,8 @@ def _fmt(v: Any) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
     if isinstance(v, float):
-        return f"{v:.4g}" if abs(v) < 1e-3 and v != 0 else f"{v:.2f}"
+        # Two decimals would print a 2.5 mrad heading bias or a 4 % share as 0.00 / 0.04: keep 3 digits there.
+        return f"{v:.3g}" if abs(v) < 0.1 and v != 0 else f"{v:.2f}"
     return str(v)
 
 
@@ -112,7 +113,9 @@ def _route_file_row(cfg: Config) -> list[dict[str, Any]]:
 @command("routes", "measured properties of the five reference routes (Tables I/II) or of route.file", _routes_args)
 def _routes(args: argparse.Namespace, cfg: Config) -> int:
     from auvsim.routes import route_table
+    from auvsim.routes.io import check_reference_route_knobs
 
+    check_reference_route_knobs(cfg.route)
     rows = _route_file_row(cfg) if cfg.route.file else route_table(cfg.route.seed, cfg.route.bend_radius_m)
     if args.plot:
         from auvsim.plots import plot_routes
