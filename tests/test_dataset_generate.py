@@ -249,7 +249,6 @@ def test_shards_randomise_clutter_presets_and_cable_looks(dataset):
     assert any(r["randomization"]["fouling"] == 0 for r in recs)
 
 
-@pytest.mark.slow  # the default run resumes with two workers in test_interrupted_run_resumes_to_the_same_result
 def test_same_seed_identical_files_with_two_workers(dataset, tmp_path):
     out = tmp_path / "b"
     res = generate_dataset(_settings(out), workers=2, progress=False)
@@ -271,9 +270,7 @@ def test_interrupted_run_resumes_to_the_same_result(dataset, tmp_path):
     rec1 = json.loads(lines[1])
     (out / rec1["files"]["image"]).unlink()
     (out / "train" / "images" / ".0000099.png.tmp").write_bytes(b"junk")
-    # Two worker processes finish it (shards 2-4: the damaged partial one and two fresh ones): the files equal the
-    # one-process dataset's, so the resume and the workers both reproduce it.
-    second = generate_dataset(s, workers=2, progress=False)
+    second = generate_dataset(s, progress=False)
     assert second["complete"] and second["rendered"] == 20 - 8
     assert _files(out) == _files(dataset)
 
