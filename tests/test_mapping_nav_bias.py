@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-import sys
 
 import gtsam
 import numpy as np
@@ -107,6 +105,8 @@ def test_jacobian_is_the_first_order_rotation_and_scale_of_the_displacement():
     assert bias_prior_sigmas(0.005, 1.0)[0] == pytest.approx(0.005)
     # A share outside [0, 1] is clamped (all heading), never a NaN sigma; the floor keeps the noise model regular.
     assert bias_prior_sigmas(0.005, 1.5) == pytest.approx([0.005, 1e-9])
+    # No drift stated: the floor of 1e-6 per distance keeps both priors proper (split as the share says).
+    assert bias_prior_sigmas(0.0, 0.5) == pytest.approx([1e-6 * np.sqrt(0.5)] * 2, rel=1e-9)
     assert white_sigma_m(0.005, 100.0) == pytest.approx(0.05)
     # A random walk below one metre too (poses closer than 1 m), and nothing for travel backwards.
     assert white_sigma_m(0.005, 0.25) == pytest.approx(0.0025)
@@ -202,15 +202,19 @@ def _fly_along(m: CableMapper, path: np.ndarray, b: float, s: float, seed: int =
     [
         ("mapper.nav_bias_states=yaw", "mapper.nav_bias_states = 'yaw': expected one of off, heading, heading_dvl"),
         ("mapper.nav_heading_share=1.5", "mapper.nav_heading_share = 1.5: accepted range is [0, 1]"),
+        (
+            "mapper.prior_registration=loose",
+            "mapper.prior_registration = 'loose': expected one of auto, pinned, rigid",
+        ),
+        ("mapper.prior_along_sigma_frac=0", "mapper.prior_along_sigma_frac = 0"),
+        ("mapper.prior_rotation_sigma_frac=-1", "mapper.prior_rotation_sigma_frac = -1"),
     ],
 )
-def test_bad_nav_bias_knobs_exit_2_with_one_line_naming_the_field(override, fragment):
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", override], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in proc.stderr
+def test_bad_nav_bias_knobs_exit_2_with_one_line_naming_the_field(auvsim_cli, override, fragment):
+    rc, err = auvsim_cli(["routes", "--set", override])
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in err
 
 
 def test_defaults_keep_the_bias_states_off_for_both_planners():
@@ -309,3 +313,51 @@ def test_a_station_seen_from_a_later_pose_is_as_uncertain_as_the_random_walk_tra
     assert walk_m2 == pytest.approx(DRIFT_FRAC**2 * sight_m, rel=0.02)
     # Between the sightings: it grows by f**2 * 300 m, i.e. a sigma of f * sqrt(300 m) = 8.7 cm.
     assert np.sqrt(var_m2[1] - var_m2[0]) == pytest.approx(DRIFT_FRAC * np.sqrt(300.0), rel=0.02)
+
+
+def _displaced_prior_trial(
+    seed: int, sets: tuple[str, ...] = (), end_arc_m: float | None = None
+) -> tuple[float, float, float]:
+    """(true, estimated, 1-sigma) heading bias [rad] of one tracking run over a displaced, rotated path-3 prior.
+
+    The prior is the paper model at level high (70 m lateral offset, rotation uniform in +-26 mrad, shape
+    error <= 1 m), one trial per seed; the heading bias and DVL scale are drawn from their priors (the
+    vehicle model's split of 0.5 % drift), the stream dead-reckons them (track rotated and scaled about
+    the start, camera vectors turned by the bias).
+    """
+    from auvsim.routes import make_prior, reference_route
+    from auvsim.testing.synthetic import tracking_stream
+
+    cfg = load_config(
+        None,
+        ["planner.kind=improved", "displacement.level=high", f"displacement.trial={seed}"]
+        + ["mapper.nav_bias_states=heading", *sets],
+    )
+    route = reference_route(3, 0)
+    prior = make_prior(route, cfg.displacement, seed=0)
+    rng = np.random.default_rng([seed, 7])
+    sigma_b, sigma_s = bias_prior_sigmas(cfg.mapper.nav_drift_frac, cfg.mapper.nav_heading_share)
+    b, s = float(rng.normal(0.0, sigma_b)), float(rng.normal(0.0, sigma_s))
+    stream = tracking_stream(route, rng, heading_bias_rad=b, scale_error=s, initial_sigma_m=0.5, end_arc_m=end_arc_m)
+    m = CableMapper(prior, cfg.mapper)
+    for fr in stream:
+        if fr.observation is not None:
+            m.add_observation(fr.observation, fr.nav)
+        m.update(fr.nav)
+    beta, sigma = m.nav_bias
+    return b, float(beta[0]), float(sigma[0])
+
+
+@pytest.mark.slow
+def test_the_heading_bias_sigma_is_calibrated_over_displaced_rotated_priors():
+    # Over 12 trials (each its own prior rotation, offset side and bias draw) the error of the estimate stays
+    # within 2 reported sigmas in ~95 % of them; the pinned registration of the code before (prior rotation
+    # read as heading bias, camera vectors taken as unbiased) managed 2-4 of 8 on this stream.
+    z = []
+    for seed in range(12):
+        b, est, sig = _displaced_prior_trial(seed)
+        z.append((est - b) / sig)
+    z = np.abs(np.array(z))
+    print("|z| per trial:", z.round(2))
+    assert np.mean(z <= 2.0) >= 10 / 12, z.round(2)
+    assert np.mean(z <= 1.0) >= 5 / 12, z.round(2)  # not calibrated by a sigma inflated past usefulness

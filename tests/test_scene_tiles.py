@@ -9,7 +9,7 @@ import pytest
 from auvsim.config import load_config
 from auvsim.routes import route_from_config
 from auvsim.scene import build_scene
-from auvsim.scene.build import CABLE_TEXTURE_TILE_M
+from auvsim.scene.build import CABLE_TEXTURE_TILE_M, terrain_blocks
 from auvsim.scene.cable import build_cable_meshes, cable_texcoords
 from auvsim.scene.classes import CLASS_ID
 from auvsim.scene.tiles import TiledScene, cable_chunk_meshes
@@ -116,11 +116,17 @@ def test_tile_holds_everything_within_reach_of_its_core(tiled_cfg):
         key = int(round(a0 * 1e6))
         assert (key in shown) if inside else True
         assert (key not in shown) if far else True
-    # Clutter geoms: the tile's are exactly those whose footprint reaches the range.
-    ca = frame.to_cable(ts.clutter.geom_centre_xy)[:, 0]
-    want = np.flatnonzero((ca + ts.clutter.geom_radius_m >= lo) & (ca - ts.clutter.geom_radius_m <= hi))
-    np.testing.assert_array_equal(tile.clutter_index, want)
+    # Clutter geoms: the tile's are exactly the whole scene's whose footprint reaches the range, in its order.
+    whole = ts.clutter.whole()
+    ca = frame.to_cable(whole.geom_centre_xy)[:, 0]
+    want = np.flatnonzero((ca + whole.geom_radius_m >= lo) & (ca - whole.geom_radius_m <= hi))
     assert 0 < len(want) < len(ca)
+    got = tile.clutter
+    np.testing.assert_array_equal(got.geom_pos, whole.geom_pos[want])
+    np.testing.assert_array_equal(got.geom_quat, whole.geom_quat[want])
+    for gm, wm in zip(got.geom_mesh, whole.geom_mesh[want], strict=True):
+        a, b = got.meshes[gm], whole.meshes[wm]
+        assert a.name == b.name and np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
 
 
 def test_tile_stays_while_the_camera_is_within_the_hysteresis(tiled_cfg):
@@ -136,6 +142,13 @@ def test_tile_stays_while_the_camera_is_within_the_hysteresis(tiled_cfg):
     assert ts.rebuilds == 1
     ts.ensure_tile(xy(a0 + ts.tile_length_m + 1.1 * ts.hysteresis_m))
     assert ts._tile_index == 3 and ts.rebuilds == 2
+    # Tile 2 holds its core [a0, a0 + L) and the reach either side.
+    assert ts.tile_range_m(2) == pytest.approx((a0 - ts.reach_m, a0 + ts.tile_length_m + ts.reach_m))
+    # Sub-metre tiles work the same way: half a metre on, the camera is in the next tile.
+    tiny = TiledScene(route, tiled_cfg, clutter=False, tile_length_m=0.5)
+    tiny.ensure_tile(xy(a0 + 0.1))
+    tiny.ensure_tile(xy(a0 + 0.85))
+    assert tiny.rebuilds == 2
 
 
 def test_rendered_mission_on_tiles_matches_the_whole_scene_mission(short_route_sets):
@@ -195,10 +208,19 @@ def test_tile_meshes_only_the_relief_blocks_within_its_reach(tiled_cfg):
     frame = ts.terrain.frame
     whole = relief_tiles(ts.terrain, tiled_cfg.scene.relief_tile_m)
     along = [frame.to_cable(t.vertices[:, :2])[:, 0] for t in whole]
-    want = [t for t, a in zip(whole, along, strict=True) if a.max() >= lo - 1e-9 and a.min() <= hi + 1e-9]
-    assert 0 < len(want) < len(whole)
+    # The relief tiles of the terrain blocks the tile holds: every one reaching into its range, and those sharing
+    # a held block (never beyond the held blocks' rows).
+    blocks = terrain_blocks(ts.terrain, tiled_cfg.scene, 0.5 * tiled_cfg.camera.zfar_m)
+    a0, da = ts.terrain.a0_m, ts.terrain.da_m
+    held = [(i0, i1) for i0, i1 in blocks if a0 + i1 * da >= lo and a0 + i0 * da <= hi]
+    assert 0 < len(held) < len(blocks)
+    b_lo, b_hi = a0 + held[0][0] * da, a0 + held[-1][1] * da
+    want = [t for t, a in zip(whole, along, strict=True) if a.min() >= b_lo - 1e-9 and a.max() <= b_hi + 1e-9]
+    reach = [t for t, a in zip(whole, along, strict=True) if a.max() >= lo - 1e-9 and a.min() <= hi + 1e-9]
+    assert 0 < len(reach) <= len(want) < len(whole)
     got = sorted(map(tuple, np.round(tile.relief.centre_xy, 9)))
     assert got == sorted(tuple(np.round(t.centre_xy, 9)) for t in want)
+    assert set(map(tuple, np.round([t.centre_xy for t in reach], 9))) <= set(got)
     # Each held block is the whole scene's mesh: the same vertex count in the compiled model.
     for t in want:
         name = next(
@@ -232,3 +254,26 @@ def test_relief_budget_applies_to_one_tile_not_the_route(tiled_cfg, short_route_
         small = load_config(None, [*short_route_sets, *TILE_SETS, "scene.relief_max_triangles=1000"])
         TiledScene(route, small, clutter=False).build_tile(k)
     assert len(str(err.value).splitlines()) == 1
+
+
+def test_a_long_routes_tile_draws_only_the_clutter_and_terrain_near_it(tmp_path):
+    p = tmp_path / "long.csv"
+    x = np.arange(0.0, 2000.0 + 1e-9, 2.0)
+    p.write_text("x,y\n" + "\n".join(f"{a:.3f},{3.0 * np.sin(a / 70.0):.4f}" for a in x) + "\n")
+    sets = [f"route.file={p}", "route.initial_uncertainty_m=5", "route.depth_m=775", "scene.clutter=typical"]
+    cfg = load_config(None, sets)
+    route = route_from_config(cfg.route)
+    ts = TiledScene(route, cfg, clutter=True)
+    assert ts.clutter.cells_drawn == 0  # nothing drawn until a tile asks
+    k = ts.tile_index(route.points_enu_m[len(route.arc_m) // 2, :2])
+    tile = ts.build_tile(k)
+    lo, hi = ts.tile_range_m(k)
+    assert 0 < ts.clutter.cells_drawn <= len(ts.clutter.cells_reaching(lo, hi)) < ts.clutter.n_cells / 4
+    # The tile's terrain: its blocks near the range, a small share of the route's rows.
+    verts = sum(int(tile.model.mesh_vertnum[int(tile.model.geom_dataid[g])]) for g in tile.terrain_block_ids)
+    rows = ts.terrain.shape[0]
+    assert verts < 0.25 * rows * ts.terrain.shape[1]
+    # The same cells as a short route's: the budget spans scene.terrain_budget_length_m, not the route.
+    la, ln = ts.terrain.extent_m
+    budget_spacing = np.sqrt(2.0 * cfg.scene.terrain_budget_length_m * ln / cfg.scene.terrain_max_triangles)
+    assert ts.terrain.da_m == pytest.approx(budget_spacing, rel=0.05) and la > 5 * cfg.scene.terrain_budget_length_m

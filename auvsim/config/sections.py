@@ -122,7 +122,17 @@ class SceneConfig:
     terrain_halfwidth_uncertainties: float = knob(
         2.0, lo=0.5, hi=10.0, doc="terrain half-width either side of the route, in initial uncertainties (+ margin)"
     )
-    terrain_max_triangles: int = knob(24000, lo=2, hi=5_000_000, doc="triangle budget of the terrain mesh (fps)")
+    terrain_max_triangles: int = knob(
+        24000, lo=2, hi=5_000_000, doc="triangle budget of the terrain mesh over terrain_budget_length_m along (fps)"
+    )
+    terrain_budget_length_m: float = knob(
+        330.0,
+        lo=1.0,
+        hi=1e7,
+        doc="along length (m) the terrain triangle budget spans (330: the longest reference route, path 3, spans "
+        "323 m): a longer route keeps this grid spacing (render tiles hold the rows near the camera), a shorter "
+        "one is gridded finer within the budget",
+    )
     terrain_min_spacing_m: float = knob(0.25, lo=0.01, hi=100.0, doc="finest terrain grid spacing")
     terrain_rgb: list = knob([0.42, 0.39, 0.33], lo=0.0, hi=1.0, length=3, doc="sediment base colour")
     texture_size_px: int = knob(
@@ -498,6 +508,33 @@ class MapperConfig:
         hi=1.0,
         doc="with nav_bias_states: share of the nav_drift_frac variance the bias priors give the heading bias "
         "(prior 1-sigma nav_drift_frac * sqrt(share) rad), the rest the DVL scale factor (models/auv.json: 0.5)",
+    )
+    prior_registration: str = knob(
+        "auto",
+        choices=("auto", "pinned", "rigid"),
+        doc="switch (pinned, the paper: the prior's stations are the correspondence, its error a lateral offset "
+        "and a local error): rigid = the prior's along shift and rotation are shared graph variables beside its "
+        "lateral offset (a survey misregistered as a whole: along 1-sigma prior_along_sigma_frac x the prior's "
+        "lateral 1-sigma, rotation the prior's stated 1-sigma), the local error then its shape error only; "
+        "auto = rigid with nav_bias_states, pinned without; exists because a displaced, rotated prior is shifted "
+        "along (rotation x lateral offset: up to 1.8 m on path 3 high) and rotated (+-26 mrad), and the pinned "
+        "model reads both as the vehicle's heading bias with false certainty (experiments/results/nav-bias)",
+    )
+    prior_along_sigma_frac: float = knob(
+        1.0,
+        lo=1e-6,
+        hi=100.0,
+        doc="with prior_registration rigid: the along shift's prior 1-sigma as a fraction of the prior's median "
+        "lateral 1-sigma (1 = an isotropic survey position error)",
+    )
+    prior_rotation_sigma_frac: float = knob(
+        0.0,
+        lo=0.0,
+        hi=100.0,
+        doc="with prior_registration rigid, for a prior that states no rotation error: the rotation's prior "
+        "1-sigma [rad] as this fraction of (median lateral 1-sigma / half the prior's along length), i.e. a "
+        "rotation moving the ends by that many sigmas; 0 = none beyond the prior's stated local error (which "
+        "then already holds it)",
     )
     correlated_prior: bool = knob(
         True,
