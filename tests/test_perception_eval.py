@@ -330,8 +330,10 @@ def test_contact_sheet_writes_a_captioned_4x4_png(tmp_path, capsys):
     assert all(r["detection"] == "TP" for r in rows if r["cable_px"] >= ev.MIN_VISIBLE_PX)
 
 
-def test_oracle_agrees_with_segmentation_on_a_reference_route():
-    cfg = load_config(None, SMALL)
+@pytest.mark.parametrize("relief", [[], ["scene.relief_halfwidth_m=0"]], ids=["ripples", "no_ripples"])
+def test_oracle_agrees_with_segmentation_on_a_reference_route(relief):
+    # Ripples under the cable (crests hiding it, troughs baring it) must not split the oracle from the render.
+    cfg = load_config(None, [*SMALL, *relief])
     route = route_from_config(cfg.route)
     scene = scene_mod.build_scene(route, cfg, cache_dir=None)
     rng = np.random.default_rng(3)

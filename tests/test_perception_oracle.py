@@ -257,3 +257,34 @@ def test_signed_area_is_the_shoelace_area_either_winding(offset):
     area = 0.5 * abs(d1[0] * d2[1] - d1[1] * d2[0])  # half the cross product of the diagonals
     assert _signed_area(quad) == pytest.approx(area, rel=1e-6)
     assert _signed_area(quad[::-1]) == pytest.approx(-area, rel=1e-6)
+
+
+def test_a_segment_with_one_visible_end_counts_where_its_exposure_reaches_the_threshold():
+    # Exposure ramps 0 -> 1 over arc [10, 10.1) (the footprint's centre): the threshold 0.25 is crossed a quarter in.
+    route = line_route((0.0, -10.0), (0.0, 10.0))
+
+    def ramp(arc):
+        return np.clip((np.asarray(arc) - 10.0) / 0.1, 0.0, 1.0)
+
+    cfg = dataclasses.replace(DetectorConfig(), oracle_exposure_threshold=0.25)
+    length, mids = OracleDetector(route, INTR, cfg, ramp).visible_length_m(pose())
+    assert length == pytest.approx(ACROSS_M / 2 - 0.025, abs=1e-6)
+    assert mids[:, 1].min() >= 0.025 - 1e-9
+    # An isolated visible sample still shows the stretch around it where the exposure is above the threshold.
+    spike = OracleDetector(route, INTR, cfg, lambda arc: np.where(np.isclose(arc, 10.0), 1.0, 0.0))
+    assert spike.visible_length_m(pose())[0] == pytest.approx(2 * 0.075, abs=1e-6)
+
+
+def test_the_footprint_is_cut_at_the_cable_axis_height_not_the_seabed():
+    # The cable's axis 0.5 m above the seabed: the camera sees 1.5 / 2 of the across-track width there.
+    route = line_route((0.3, -10.0), (0.3, 10.0))
+    axis_z = np.full(len(route.arc_m), 0.5)
+    raised = OracleDetector(route, INTR, DetectorConfig(), None, axis_z)
+    length, _ = raised.visible_length_m(pose())
+    assert length == pytest.approx(ACROSS_M * (ALT_M - 0.5) / ALT_M, rel=1e-9)
+    det = raised.detect(CameraFrame(5.0, None, None, None, pose()), pose(), nav())
+    # Reported as an image detector would: the pixels of the raised cable, placed on the seabed, fill the image.
+    assert det is not None and np.all(np.abs(det.observation.points_enu_m[:, 1]) <= ACROSS_M / 2 + 1e-9)
+    assert np.abs(det.observation.points_enu_m[:, 1]).max() > ACROSS_M / 2 * 0.75 + 0.1
+    flat = OracleDetector(route, INTR, DetectorConfig(), None, np.zeros(len(route.arc_m)))
+    assert flat.visible_length_m(pose())[0] == pytest.approx(ACROSS_M, rel=1e-9)

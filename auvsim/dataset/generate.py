@@ -321,7 +321,7 @@ def cable_in_image(ctx: RenderContext, cam_pos: np.ndarray, r_world_cam: np.ndar
     inside = in_front & (uv[:, 0] >= -0.5) & (uv[:, 0] <= w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= h - 0.5)
     # Consecutive samples only: gaps in `idx` (the route leaving and re-entering the radius) split runs.
     breaks = np.concatenate([[False], np.diff(idx) > 1])
-    exposed = prof.exposure[idx] >= EXPOSED_THRESHOLD
+    exposed = prof.visible_exposure[idx] >= EXPOSED_THRESHOLD
     vis, bur = inside & exposed, inside & ~exposed
     vis[breaks] = False
     bur[breaks] = False

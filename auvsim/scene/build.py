@@ -122,8 +122,8 @@ class Scene:
         return self.terrain.height_m(x, y)
 
     def cable_exposure(self, arc_m: np.ndarray) -> np.ndarray:
-        """Visible fraction of the cable section at each arc length: 1 exposed, 0 fully buried."""
-        return np.interp(np.asarray(arc_m, float), self.profile.arc_m, self.profile.exposure)
+        """Visible fraction of the cable section above the rendered (rippled) bed at each arc: 1 exposed, 0 buried."""
+        return np.interp(np.asarray(arc_m, float), self.profile.arc_m, self.profile.visible_exposure)
 
     def place_vehicle(self, xy_enu_m: np.ndarray, altitude_m: float, heading_rad: float) -> None:
         """Put the vehicle's DVL `altitude_m` above the rendered terrain, level, heading ENU yaw; zero velocity."""

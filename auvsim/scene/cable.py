@@ -36,6 +36,13 @@ class CableProfile:
     exposure: np.ndarray  # (N,) visible fraction of the section height: 1 exposed, 0 under the sediment
     mound_m: np.ndarray | None = None  # (N,) sediment mound height over the flat terrain on the axis
     berm_m: np.ndarray | None = None  # (N,) scour berm height beside the axis (exposed side of transitions)
+    # (N,) share of the section above the surface as rendered (rippled bed plus mound); None: `exposure` holds
+    seen_exposure: np.ndarray | None = None
+
+    @property
+    def visible_exposure(self) -> np.ndarray:
+        """(N,) the exposure the render shows: `seen_exposure` where the relief changes it, else `exposure`."""
+        return self.exposure if self.seen_exposure is None else self.seen_exposure
 
 
 @dataclass(frozen=True)
@@ -122,7 +129,39 @@ def cable_profile(route: Route, terrain: TerrainGrid, cfg: SceneConfig, seed: in
     mound, berm = mound_profile(route, cfg, arc)
     r = 0.5 * cfg.cable_diameter_m
     centre = np.column_stack([xy, surf + r - sink + mound])
-    return CableProfile(arc_m=arc, centre_enu_m=centre, surface_z_m=surf, exposure=exposure, mound_m=mound, berm_m=berm)
+    seen = surface_exposure(centre[:, 2] + r - surf - mound, terrain, xy, exposure, cfg.cable_diameter_m)
+    return CableProfile(
+        arc_m=arc,
+        centre_enu_m=centre,
+        surface_z_m=surf,
+        exposure=exposure,
+        mound_m=mound,
+        berm_m=berm,
+        seen_exposure=seen,
+    )
+
+
+def surface_exposure(
+    top_above_m: np.ndarray, terrain: TerrainGrid, xy_enu_m: np.ndarray, exposure: np.ndarray, diameter_m: float
+) -> np.ndarray | None:
+    """(N,) share of the cable section above the rendered bed at each sample, or None where nothing differs.
+
+    `top_above_m` is the cable top's height over the coarse bed plus mound (what `exposure` counts from); the
+    relief (ripples, scour pits) moves the bed under the axis by `height_m - base_height_m`, and the mound is
+    draped on that rippled bed (`mound_meshes`): a crest over the top hides the cable, a trough under a
+    bookkeeping-buried sample shows it. One vectorised height query per route sample, at build time.
+    """
+    if terrain.relief is None:
+        return None
+    x, y = xy_enu_m[:, 0], xy_enu_m[:, 1]
+    relief_m = terrain.height_m(x, y) - terrain.base_height_m(x, y)
+    # Fine and coarse interpolation of the same plane differ by ~1e-16 m; a micrometre is far below the float32
+    # resolution of the drawn vertices at these depths (~6e-5 m at 775 m), so the render cannot show less.
+    moved = np.abs(relief_m) > 1e-6
+    if not moved.any():
+        return None
+    # Samples the relief leaves alone keep their bookkeeping exposure bit for bit.
+    return np.where(moved, np.clip((top_above_m - relief_m) / diameter_m, 0.0, 1.0), exposure)
 
 
 def _ring_frames(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

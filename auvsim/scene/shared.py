@@ -73,6 +73,7 @@ def build_truth(cfg: Config, key: str | None = None) -> SharedTruth:
     profile = cable_profile(route, terrain, cfg.scene, cfg.scene.seed)
     _freeze(route.points_enu_m, route.buried_intervals_m, route.arc_m, terrain.z_m)
     _freeze(profile.arc_m, profile.centre_enu_m, profile.surface_z_m, profile.exposure, profile.mound_m, profile.berm_m)
+    _freeze(profile.seen_exposure)
     return SharedTruth(truth_key(cfg) if key is None else key, route, terrain, profile, TileStore())
 
 

@@ -139,8 +139,8 @@ class TiledScene:
         return self.terrain.height_m(x, y)
 
     def cable_exposure(self, arc_m: np.ndarray) -> np.ndarray:
-        """Visible fraction of the cable section at each arc length: 1 exposed, 0 fully buried."""
-        return np.interp(np.asarray(arc_m, float), self.profile.arc_m, self.profile.exposure)
+        """Visible fraction of the cable section above the rendered (rippled) bed at each arc: 1 exposed, 0 buried."""
+        return np.interp(np.asarray(arc_m, float), self.profile.arc_m, self.profile.visible_exposure)
 
     def clutter_radius_m(self, altitude_m: float) -> float:
         """Cull radius that covers the camera footprint at `altitude_m` (see `Scene.clutter_radius_m`)."""
