@@ -288,3 +288,13 @@ def test_the_footprint_is_cut_at_the_cable_axis_height_not_the_seabed():
     assert np.abs(det.observation.points_enu_m[:, 1]).max() > ACROSS_M / 2 * 0.75 + 0.1
     flat = OracleDetector(route, INTR, DetectorConfig(), None, np.zeros(len(route.arc_m)))
     assert flat.visible_length_m(pose())[0] == pytest.approx(ACROSS_M, rel=1e-9)
+
+
+def test_a_falling_exposure_is_seen_up_to_where_it_drops_below_the_threshold():
+    # Exposure falls 1 -> 0 over arc [9, 11]; threshold 0.5: visible from the footprint's south edge to arc 10.
+    route = line_route((0.0, -10.0), (0.0, 10.0))
+    cfg = dataclasses.replace(DetectorConfig(), oracle_exposure_threshold=0.5)
+    fall = OracleDetector(route, INTR, cfg, lambda arc: np.clip((11.0 - np.asarray(arc)) / 2.0, 0.0, 1.0))
+    length, mids = fall.visible_length_m(pose())
+    assert length == pytest.approx(ACROSS_M / 2, abs=1e-6)
+    assert mids[:, 1].max() <= 1e-9

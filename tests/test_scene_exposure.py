@@ -1,4 +1,4 @@
-"""Cable profile: the exposure the scene reports is the share of the section above the bed as drawn."""
+"""Scene exposure: the share of the cable section above the bed as drawn, as the profile reports it."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import pytest
 
 from auvsim.config import load_config
 from auvsim.routes import Route, resample_polyline
-from auvsim.scene.cable import cable_profile, surface_exposure
+from auvsim.scene.cable import cable_profile
+from auvsim.scene.exposure import surface_exposure
 from auvsim.scene.terrain import build_terrain
 from auvsim.seabed import Seabed
 
