@@ -260,3 +260,73 @@ def test_oracle_visible_length_is_the_full_scan_over_every_sample():
         assert got == ref and np.array_equal(mids, ref_mids)
         hits += got > 0
     assert hits > 100  # most footprints see cable: the comparison is not between two zeros
+
+
+def _grain_frame(bar_value=None, seed=0, cm_grey=14.0, mm_grey=10.0, angle_deg=20.0, width_px=9):
+    """640x480 sediment with cm grain (4 px blobs) and mm grain (per pixel), optionally a dark bar through it."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    img = np.full((480, 640), 110.0, np.float32)
+    if bar_value is not None:
+        a = np.radians(angle_deg)
+        d, c = np.array([np.cos(a), np.sin(a)]), np.array([320.0, 240.0])
+        p0, p1 = (c - 800 * d).astype(int), (c + 800 * d).astype(int)
+        cv2.line(img, tuple(int(v) for v in p0), tuple(int(v) for v in p1), float(bar_value), width_px)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0)
+    coarse = rng.normal(0.0, cm_grey, (120, 160)).astype(np.float32)
+    img += cv2.resize(coarse, (640, 480), interpolation=cv2.INTER_LINEAR)
+    img += rng.normal(0.0, mm_grey, img.shape).astype(np.float32)
+    g = np.clip(img, 0, 255).astype(np.uint8)
+    return np.repeat(g[..., None], 3, axis=2)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ridge_finds_a_grey_cable_in_cm_and_mm_grain(ridge, seed):
+    # A grey jacket (25 grey levels under the sediment) 9 px wide, as at 1.5 m, under grain as strong as its
+    # contrast: the oriented bank averages the grain along the line, where the isotropic Hessian drowned.
+    assert abs(_width_px(ridge) - 9.0) < 1.0
+    line = ridge.detect_line(_grain_frame(85.0, seed), ALT)
+    assert line is not None and _on_line(line, 20.0, 0.0, tol_px=3.0)
+    assert np.linalg.norm(line.endpoints_px[1] - line.endpoints_px[0]) > 400
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_ridge_reports_nothing_on_grain_alone(ridge, seed):
+    assert ridge.detect_line(_grain_frame(None, seed), ALT) is None
+    assert ridge.detect_line(_grain_frame(None, seed, cm_grey=20.0, mm_grey=14.0), ALT) is None
+
+
+def test_isotropic_hessian_is_kept_as_the_switch_off_and_misses_the_grey_cable_in_grain():
+    old = OpenCVDetector(_intr(), DetectorConfig(kind="opencv", ridge_along_widths=0.0), 0.025)
+    assert old.detect_line(_grain_frame(85.0, 0), ALT) is None
+    assert old.detect_line(_frame([(40.0, _width_px(old), 25.0, 30.0)]), ALT) is not None
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 37.0, 90.0, 118.0])
+def test_oriented_bank_answers_in_the_lines_own_direction_at_any_angle(ridge, angle_deg):
+    # Axis-aligned directions skip the warp, the others are rotated: both must put the line where it is.
+    line = ridge.detect_line(_grain_frame(80.0, 5, cm_grey=8.0, mm_grey=6.0, angle_deg=angle_deg), ALT)
+    assert line is not None and _on_line(line, angle_deg, 0.0, tol_px=3.0)
+
+
+def test_oriented_bank_suppresses_blobs_a_line_of_the_same_depth_passes(ridge):
+    import cv2
+
+    w = _width_px(ridge)
+    flat = np.ones((240, 320), np.float32)
+    cv2.circle(flat, (80, 120), 3, 0.6, -1)  # a dark pebble of the cable's width
+    cv2.line(flat, (200, 0), (200, 239), 0.6, 5)
+    dark, bright = ridge.ridge_strength(cv2.GaussianBlur(flat, (0, 0), 0.8), w / 2)
+    assert dark[120, 200] > 4 * max(dark[120, 80], 1e-6)
+    assert dark[120, 200] > 0.1 and bright[120, 200] < 0.01 * dark[120, 200]
+
+
+@pytest.mark.parametrize("setting", ["detector.ridge_along_widths=-1", "detector.ridge_orientations=2"])
+def test_bad_ridge_bank_knobs_exit_2_with_one_line(tmp_path, capsys, setting):
+    from auvsim.cli import main
+
+    rc = main(["eval-detector", "--frames", "1", "--water", "II", "--set", setting])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert setting.split("=")[0].split(".")[1] in err and len(err.splitlines()) == 1

@@ -218,7 +218,10 @@ class SceneConfig:
         4.0, lo=0.5, hi=100.0, doc="ripple / scour geometry is one geom per tile this wide, culled near the camera"
     )
     relief_max_triangles: int = knob(
-        4_000_000, lo=0, hi=50_000_000, doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)"
+        4_000_000,
+        lo=0,
+        hi=50_000_000,
+        doc="triangle budget of the ripple / scour geometry one render model (a tile) holds (build fails beyond)",
     )
     cable_fouling: float = knob(
         -1.0, lo=-1.0, hi=1.0, doc="share of the cable surface under biofouling (1 = fully fouled); -1 = preset"
@@ -397,6 +400,16 @@ class DetectorConfig:
         1.0, lo=0.0, hi=100.0, doc="opencv ridge: largest brightness difference of the two sides, in band contrasts"
     )
     ridge_candidates: int = knob(6, lo=1, hi=200, doc="opencv ridge: longest Hough segments verified per polarity")
+    ridge_along_widths: float = knob(
+        2.0,
+        lo=0.0,
+        hi=20.0,
+        doc="opencv ridge: along-line support of the oriented ridge filter and of each verification profile, "
+        "Gaussian sigma in expected cable widths (0: the isotropic Hessian and single-sample profiles of before)",
+    )
+    ridge_orientations: int = knob(
+        8, lo=4, hi=64, doc="opencv ridge: orientations of the oriented filter bank over 180 deg"
+    )
     gate_angle_deg: float = knob(25.0, lo=0.1, hi=90.0, doc="temporal gating: largest heading change between frames")
     gate_lateral_m: float = knob(0.5, lo=0.01, hi=100.0, doc="temporal gating: largest lateral jump between frames")
     gate_frames: int = knob(3, lo=1, hi=1000, doc="temporal gating: frames after which an old track no longer gates")

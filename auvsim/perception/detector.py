@@ -238,6 +238,8 @@ class OpenCVDetector(_LineDetector):
     # Below this expected width (processing pixels) the cable is processed at full resolution instead:
     # the Hessian needs ~3 px across a bar to resolve it (sigma >= 0.8 px).
     MIN_WIDTH_PX = 2.0
+    # The oriented bank runs at a whole-factor coarser scale where the cable is at least this wide.
+    BANK_WIDTH_PX = 2.3
 
     def processing_intrinsics(self, altitude_m: float) -> Intrinsics:
         """`image_scale` intrinsics, or full resolution when the cable would be thinner than MIN_WIDTH_PX."""
@@ -257,12 +259,42 @@ class OpenCVDetector(_LineDetector):
         return g / np.maximum(bg, np.float32(2.0))
 
     def ridge_strength(self, flat: np.ndarray, width_px: float) -> tuple[np.ndarray, np.ndarray]:
-        """(dark, bright) signed, scale-normalised ridge strength: across-line Hessian eigenvalue at sigma ~ width.
+        """(dark, bright) signed, scale-normalised ridge strength at the cable's scale (see `ridge_maps`)."""
+        (dark, _), (bright, _) = self.ridge_maps(flat, width_px)
+        return dark, bright
 
-        A bar of width w is matched best at sigma = w / (2 sqrt 3) (Lindeberg 1998, "Edge and ridge detection
-        with automatic scale selection", IJCV 30(2)); never below 0.8 px, where pixel noise dominates.
+    def ridge_maps(self, flat: np.ndarray, width_px: float) -> tuple[tuple[np.ndarray, np.ndarray | None], ...]:
+        """((dark, direction), (bright, direction)): ridge strength and the index of its best direction.
+
+        The direction index (uint8, line direction pi k / `ridge_orientations`) is None for the Hessian.
+
+        Across the line: the second derivative of a Gaussian at sigma = w / (2 sqrt 3), which matches a bar of
+        width w best (Lindeberg 1998, "Edge and ridge detection with automatic scale selection", IJCV 30(2));
+        never below 0.8 px, where pixel noise dominates. With `ridge_along_widths` > 0 the filter is also a
+        Gaussian of that many widths ALONG the line, in `ridge_orientations` directions (an oriented filter
+        bank, Freeman & Adelson 1991 "The design and use of steerable filters", IEEE PAMI 13(9)): sediment
+        grain at the cable's own scale (cm grain is ~2 px here, the cable ~5) has no common direction over
+        that length and averages out, a straight cable adds up. Without it: the isotropic Hessian.
         """
         sigma = max(0.8, width_px / (2.0 * math.sqrt(3.0)))
+        if self.cfg.ridge_along_widths > 0.0:
+            # The bank runs where the cable is ~2.3 px wide (sigma 0.67-1.3 px): the image is area-averaged by a
+            # whole factor first (which also averages away mm grain) and the answer interpolated back.
+            f = max(1, int(width_px // self.BANK_WIDTH_PX))
+            if f == 1:
+                return self._oriented_ridges(flat, sigma, self.cfg.ridge_along_widths * max(width_px, 1.5))
+            h, w = flat.shape
+            small = cv2.resize(flat, (max(2, w // f), max(2, h // f)), interpolation=cv2.INTER_AREA)
+            wf = width_px * small.shape[1] / w
+            sig_f = max(0.6, wf / (2.0 * math.sqrt(3.0)))
+            maps = self._oriented_ridges(small, sig_f, self.cfg.ridge_along_widths * wf)
+            return tuple(
+                (
+                    cv2.resize(r, (w, h), interpolation=cv2.INTER_LINEAR),
+                    cv2.resize(k, (w, h), interpolation=cv2.INTER_NEAREST),
+                )
+                for r, k in maps
+            )
         sm = cv2.GaussianBlur(flat, (0, 0), sigma)
         dxx = cv2.Sobel(sm, cv2.CV_32F, 2, 0, ksize=3)
         dyy = cv2.Sobel(sm, cv2.CV_32F, 0, 2, ksize=3)
@@ -275,7 +307,53 @@ class OpenCVDetector(_LineDetector):
         # line); subtracting the other eigenvalue's size suppresses blobs such as pebbles.
         dark = l1 - np.abs(l2)
         bright = -l2 - np.abs(l1)
-        return dark * s2, bright * s2
+        return (dark * s2, None), (bright * s2, None)
+
+    def _oriented_ridges(self, flat: np.ndarray, sigma_px: float, along_px: float) -> tuple[tuple, tuple]:
+        """Oriented bank: per pixel the best direction's across-curvature less the size of the orthogonal one's.
+
+        The across-curvature is steered from the Hessian at `sigma_px` (exact for a Gaussian's second
+        derivatives); the along-line support is a 1-D box of the same sigma in a frame rotated so the direction
+        is the x axis (two affine warps per direction, far cheaper than 2-D kernels as long as the support).
+        """
+        n = self.cfg.ridge_orientations
+        sm = cv2.GaussianBlur(flat, (0, 0), sigma_px)
+        s2 = np.float32(sigma_px * sigma_px)
+        dxx = cv2.Sobel(sm, cv2.CV_32F, 2, 0, ksize=3) * s2
+        dyy = cv2.Sobel(sm, cv2.CV_32F, 0, 2, ksize=3) * s2
+        dxy = cv2.Sobel(sm, cv2.CV_32F, 1, 1, ksize=3) * s2
+        h, w = flat.shape
+        # A box of the same sigma (length sqrt(12) sigma): running sums, so its cost does not grow with length.
+        box = max(3, int(round(math.sqrt(12.0) * along_px)) | 1)
+        resp = []
+        for k in range(n):
+            th = math.pi * k / n
+            c, s = math.cos(th), math.sin(th)
+            # Second derivative across a line of direction (c, s), i.e. along its normal (-s, c).
+            r = (s * s) * dxx - (2.0 * s * c) * dxy + (c * c) * dyy
+            if k == 0 or 2 * k == n:  # along an image axis: no warp needed
+                resp.append(cv2.blur(r, (box, 1) if k == 0 else (1, box), borderType=cv2.BORDER_REPLICATE))
+                continue
+            # The rotated image's own bounding box: nothing is lost at the corners, nothing more is warped.
+            cw, ch = int(math.ceil(w * abs(c) + h * abs(s))) + 2, int(math.ceil(w * abs(s) + h * abs(c))) + 2
+            m = cv2.getRotationMatrix2D((0.5 * (w - 1), 0.5 * (h - 1)), math.degrees(th), 1.0)
+            m[:, 2] += (0.5 * (cw - w), 0.5 * (ch - h))
+            rot = cv2.warpAffine(r, m, (cw, ch), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            rot = cv2.blur(rot, (box, 1), borderType=cv2.BORDER_REPLICATE)
+            resp.append(cv2.warpAffine(rot, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP))
+        # A line answers in its own direction only; a pebble or a grain blob about equally in all, so
+        # subtracting the size of the orthogonal direction's answer suppresses it (as l1 - |l2| does for the
+        # Hessian). Running maxima: argmax over a stacked bank is several times slower.
+        dark = np.full((h, w), -np.inf, np.float32)
+        bright = np.full((h, w), -np.inf, np.float32)
+        kd, kb = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+        for k in range(n):
+            r, perp = resp[k], np.abs(resp[(k + n // 2) % n])
+            for best, idx, cand in ((dark, kd, r - perp), (bright, kb, -r - perp)):
+                better = cand > best
+                np.copyto(best, cand, where=better)
+                np.copyto(idx, np.uint8(k), where=better)
+        return (dark, kd), (bright, kb)
 
     def detect_line(self, rgb: np.ndarray, altitude_m: float) -> ImageLine | None:
         """The best verified cable line in the image, or None."""
@@ -287,12 +365,17 @@ class OpenCVDetector(_LineDetector):
         fine = cv2.GaussianBlur(flat, (0, 0), 0.7)
         best = None
         min_len = cfg.min_line_frac * min(h, w)
-        for polarity, resp in zip((1.0, -1.0), self.ridge_strength(flat, width), strict=True):
+        for polarity, (resp, dirs) in zip((1.0, -1.0), self.ridge_maps(flat, width), strict=True):
             # Robust level and spread of the response from a sparse sample (the cable covers few pixels).
             sample = resp[::3, ::3]
             med = float(np.median(sample))
             mad = float(np.median(np.abs(sample - med))) * 1.4826
-            mask = (resp > med + cfg.ridge_k_mad * max(mad, 1e-6)).astype(np.uint8)
+            above = resp > med + cfg.ridge_k_mad * max(mad, 1e-6)
+            if dirs is not None:
+                # The bank's answer is as wide as the cable blurred: keep its crest only (non-maximum
+                # suppression across the best direction, as Canny does), or Hough fits the band's diagonal.
+                above &= _crest(resp, dirs, cfg.ridge_orientations)
+            mask = above.astype(np.uint8)
             segs = cv2.HoughLinesP(
                 mask, 1, np.pi / 180, cfg.hough_votes, minLineLength=min_len, maxLineGap=int(2 * width) + 3
             )
@@ -312,12 +395,23 @@ class OpenCVDetector(_LineDetector):
         return ImageLine((ends + 0.5) / sc - 0.5, width_meas / sc, conf, contrast, support)
 
     def _profiles(self, img: np.ndarray, p0: np.ndarray, u: np.ndarray, ts: np.ndarray, width: float) -> np.ndarray:
-        """(len(ts), len(_OFFSETS)) bilinear samples across the line at along-line positions `ts`."""
+        """(len(ts), len(_OFFSETS)) bilinear samples across the line at along-line positions `ts`.
+
+        With `ridge_along_widths` > 0 each profile is the mean of a strip of that many widths either side
+        along the line, so grain finer than the strip does not decide a profile's contrast on its own.
+        """
         nrm = np.array([-u[1], u[0]])
         off = self._OFFSETS * max(width, 1.5)
-        pts = p0[None, None, :] + ts[:, None, None] * u[None, None, :] + off[None, :, None] * nrm[None, None, :]
+        half = self.cfg.ridge_along_widths * max(width, 1.5)
+        along = np.linspace(-half, half, 7) if half > 0 else np.zeros(1)
+        t = ts[:, None, None] + along[None, None, :]
+        pts = p0 + t[..., None] * u + (off[None, :, None, None] * nrm)
         mx, my = pts[..., 0].astype(np.float32), pts[..., 1].astype(np.float32)
-        return cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        shape = mx.shape
+        out = cv2.remap(
+            img, mx.reshape(shape[0], -1), my.reshape(shape[0], -1), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        return out.reshape(shape).mean(axis=2)
 
     def _verify(self, img: np.ndarray, seg: np.ndarray, width: float, polarity: float) -> tuple | None:
         """Check a Hough segment with across-line profiles; (ends, width, contrast, support, score) or None."""
@@ -386,6 +480,20 @@ class OpenCVDetector(_LineDetector):
         c_med = float(np.median(contrast[sel]))
         score = c_med * support * float(ts[b] - ts[a])
         return ends, width_meas, c_med, support, score
+
+
+def _crest(resp: np.ndarray, dirs: np.ndarray, n: int) -> np.ndarray:
+    """Pixels no lower than both 8-neighbours across their best line direction (pi k / n for dirs == k)."""
+    h, w = resp.shape
+    pad = np.pad(resp, 1, mode="edge")
+    keep = np.zeros((h, w), bool)
+    for k in range(n):
+        th = math.pi * k / n
+        dx, dy = int(round(-math.sin(th))), int(round(math.cos(th)))
+        a = pad[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+        b = pad[1 - dy : 1 - dy + h, 1 - dx : 1 - dx + w]
+        keep |= (dirs == k) & (resp >= a) & (resp >= b)
+    return keep
 
 
 def _distinct_lines(segs: np.ndarray, sep_px: float, angle_deg: float = 4.0) -> list[np.ndarray]:
