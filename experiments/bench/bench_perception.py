@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 
@@ -57,7 +58,6 @@ def _paired_fps(fn_a, fn_b, poses, scene, label: str = "") -> tuple[float, float
 
 def main() -> None:
     import argparse
-    import dataclasses
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=40, help="poses per timed configuration")
@@ -117,7 +117,13 @@ def main() -> None:
     detector_latency(cfg, scene, poses)
 
 
-def detector_latency(cfg, scene, poses, altitude_m: float = 1.5, reps: int = 3) -> None:
+def detector_latency(cfg, scene, poses, reps: int = 3) -> None:
+    """Detector latency at 1.5 m (the oriented bank at half scale) and 3 m (at processing scale)."""
+    for altitude_m in (1.5, 3.0):
+        _detector_latency(cfg, scene, poses, altitude_m, reps)
+
+
+def _detector_latency(cfg, scene, poses, altitude_m: float, reps: int) -> None:
     """Per-frame latency of the OpenCV detector on one core, with the first (edge-pair) pipeline as baseline.
 
     Both run on the same rendered frames (half with cable, half cable-free), interleaved frame by frame so
@@ -128,8 +134,11 @@ def detector_latency(cfg, scene, poses, altitude_m: float = 1.5, reps: int = 3) 
     cv2.setNumThreads(1)
     m, d, cam_name = scene.model, scene.data, scene.camera_name
     intr = Intrinsics.from_config(cfg.camera)
+    hessian = dataclasses.replace(cfg.detector, ridge_along_widths=0.0)
     pipelines = {
         "ridge (default)": OpenCVDetector(intr, cfg.detector, cfg.scene.cable_diameter_m),
+        # The ridge detector before the oriented bank (isotropic Hessian, single-sample profiles).
+        "ridge, isotropic Hessian (along 0)": OpenCVDetector(intr, hessian, cfg.scene.cable_diameter_m),
         "edge_pair (first pipeline, baseline)": EdgePairDetector(intr, cfg.detector, cfg.scene.cable_diameter_m),
     }
     frames = []
