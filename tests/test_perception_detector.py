@@ -310,9 +310,11 @@ def test_oriented_bank_answers_in_the_lines_own_direction_at_any_angle(ridge, an
     assert line is not None and _on_line(line, angle_deg, 0.0, tol_px=3.0)
 
 
-def test_oriented_bank_suppresses_blobs_a_line_of_the_same_depth_passes(ridge):
+@pytest.mark.parametrize("along", [2.0, 0.0])  # the oriented bank, and the isotropic Hessian it replaced
+def test_ridge_strength_suppresses_blobs_a_line_of_the_same_depth_passes(along):
     import cv2
 
+    ridge = OpenCVDetector(_intr(), DetectorConfig(kind="opencv", ridge_along_widths=along), 0.025)
     w = _width_px(ridge)
     flat = np.ones((240, 320), np.float32)
     cv2.circle(flat, (80, 120), 3, 0.6, -1)  # a dark pebble of the cable's width
@@ -330,3 +332,33 @@ def test_bad_ridge_bank_knobs_exit_2_with_one_line(tmp_path, capsys, setting):
     err = capsys.readouterr().err.strip()
     assert rc == 2
     assert setting.split("=")[0].split(".")[1] in err and len(err.splitlines()) == 1
+
+
+def test_ridge_keeps_the_strongest_of_two_cables(ridge):
+    w = _width_px(ridge)
+    line = ridge.detect_line(_frame([(92.0, w, 15.0, 90.0), (30.0, w, 15.0, -90.0)], noise=1.0), ALT)
+    assert line is not None and _on_line(line, 15.0, -90.0, tol_px=3.0)
+
+
+@pytest.mark.parametrize(
+    ("angle_deg", "offset_px"),
+    [
+        (37.0, 170.0),
+        (140.0, -170.0),
+        (140.0, 170.0),
+        pytest.param(
+            37.0,
+            -170.0,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known miss: the bank's crest splits in two on this clean, noise-free frame "
+                "(the isotropic Hessian finds it); not yet understood",
+            ),
+        ),
+    ],
+)
+def test_oriented_bank_sees_a_cable_crossing_a_corner(ridge, angle_deg, offset_px):
+    # Far from the centre, near a corner: the rotated frame must hold the whole image.
+    w = _width_px(ridge)
+    line = ridge.detect_line(_frame([(40.0, w, angle_deg, offset_px)]), ALT)
+    assert line is not None and _on_line(line, angle_deg, offset_px, tol_px=3.0)
