@@ -16,6 +16,10 @@ from auvsim.scene import build_scene
 from auvsim.scene.clutter import resolve_densities, rock_diameters
 from auvsim.scene.clutter_presets import PRESETS, preset_densities
 
+# Tests of the clutter cache and budget leave the ripple relief out (clutter still lies on the terrain): ~1.4 s a
+# build of route 4 instead of ~2.5 s.
+NO_RELIEF = ["scene.relief_halfwidth_m=0"]
+
 
 @pytest.fixture(scope="module")
 def heavy():
@@ -231,20 +235,25 @@ def test_no_mound_when_its_height_is_zero():
 
 @pytest.mark.parametrize("preset", ["none", "light", "heavy"])
 @pytest.mark.parametrize("path", [1, 4])
-def test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path):
+def test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path, request):
     """The default preset is stepped on every route in test_scene_build; here the others, deep and shallow."""
-    s = build_scene(reference_route(path), load_config(overrides=[f"scene.clutter={preset}"]), cache_dir=None)
-    mujoco.mj_resetData(s.model, s.data)
-    mujoco.mj_step(s.model, s.data, nstep=int(round(1.0 / s.model.opt.timestep)))
-    assert all(int(w.number) == 0 for w in s.data.warning)
-    assert np.isfinite(s.data.qpos).all()
+    if (preset, path) == ("heavy", 1):  # the module's heavy scene is this build: step fresh data of its model
+        model = request.getfixturevalue("heavy").model
+    else:
+        model = build_scene(
+            reference_route(path), load_config(overrides=[f"scene.clutter={preset}"]), cache_dir=None
+        ).model
+    data = mujoco.MjData(model)  # as mj_resetData: the model's initial state
+    mujoco.mj_step(model, data, nstep=int(round(1.0 / model.opt.timestep)))
+    assert all(int(w.number) == 0 for w in data.warning)
+    assert np.isfinite(data.qpos).all()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["none", "light", "heavy"])
 @pytest.mark.parametrize("path", [2, 3, 5])
 def test_every_preset_steps_on_the_other_routes(preset, path):
-    test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path)
+    test_every_preset_compiles_and_steps_one_second_without_warnings(preset, path, None)
 
 
 def test_cable_fouling_changes_the_cable_texture_only():
@@ -264,7 +273,7 @@ def test_cable_fouling_changes_the_cable_texture_only():
 
 def test_clutter_cache_hits_with_the_same_scene_and_misses_on_a_knob(tmp_path):
     route = reference_route(4)
-    cfg = load_config()
+    cfg = load_config(overrides=NO_RELIEF)
     a = build_scene(route, cfg, cache_dir=tmp_path)
     b = build_scene(route, cfg, cache_dir=tmp_path)
     assert not a.clutter_cache_hit and b.clutter_cache_hit
@@ -272,20 +281,31 @@ def test_clutter_cache_hits_with_the_same_scene_and_misses_on_a_knob(tmp_path):
     assert np.array_equal(a.model.geom_pos, b.model.geom_pos)
     assert np.array_equal(a.geom_class, b.geom_class)
     assert np.array_equal(a.model.tex_data, b.model.tex_data)
-    c = build_scene(route, load_config(overrides=["scene.cable_fouling=0.9"]), cache_dir=tmp_path)
+    c = build_scene(route, load_config(overrides=[*NO_RELIEF, "scene.cable_fouling=0.9"]), cache_dir=tmp_path)
     assert not c.clutter_cache_hit
     assert not np.array_equal(c.model.tex_data, a.model.tex_data)
 
 
+@pytest.fixture(scope="module")
+def good_clutter_cache(tmp_path_factory):
+    """A cache folder (cable and clutter entries) of route 4 and the geom positions of the scene built with it."""
+    d = tmp_path_factory.mktemp("good_cache")
+    good = build_scene(reference_route(4), load_config(overrides=NO_RELIEF), cache_dir=d)
+    return d, good.model.geom_pos.copy()
+
+
 @pytest.mark.parametrize("damage", ["truncate", "flipped"])
-def test_corrupt_clutter_cache_is_rebuilt_with_a_warning(tmp_path, damage):
+def test_corrupt_clutter_cache_is_rebuilt_with_a_warning(good_clutter_cache, tmp_path, damage):
+    import shutil
     import warnings
 
     from auvsim.scene import CableCacheWarning
 
     route = reference_route(4)
-    cfg = load_config()
-    good = build_scene(route, cfg, cache_dir=tmp_path)
+    cfg = load_config(overrides=NO_RELIEF)
+    src, good_geom_pos = good_clutter_cache
+    tmp_path = tmp_path / "cache"
+    shutil.copytree(src, tmp_path)  # each case damages its own copy
     (path,) = sorted((tmp_path / "clutter").glob("*.npz"))
     raw = path.read_bytes()
     mid = len(raw) // 2
@@ -293,7 +313,7 @@ def test_corrupt_clutter_cache_is_rebuilt_with_a_warning(tmp_path, damage):
     with pytest.warns(CableCacheWarning, match="clutter cache .* corrupt"):
         again = build_scene(route, cfg, cache_dir=tmp_path)
     assert not again.clutter_cache_hit
-    assert np.array_equal(again.model.geom_pos, good.model.geom_pos)
+    assert np.array_equal(again.model.geom_pos, good_geom_pos)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CableCacheWarning)
         assert build_scene(route, cfg, cache_dir=tmp_path).clutter_cache_hit
@@ -347,10 +367,14 @@ def test_placed_cover_matches_the_requested_densities(heavy):
 def test_triangle_budget_thins_the_gravel():
     route = reference_route(4)
     free = build_scene(
-        route, load_config(overrides=["scene.clutter=heavy", "scene.clutter_triangles_per_m2=1e6"]), cache_dir=None
+        route,
+        load_config(overrides=[*NO_RELIEF, "scene.clutter=heavy", "scene.clutter_triangles_per_m2=1e6"]),
+        cache_dir=None,
     )
     tight = build_scene(
-        route, load_config(overrides=["scene.clutter=heavy", "scene.clutter_triangles_per_m2=400"]), cache_dir=None
+        route,
+        load_config(overrides=[*NO_RELIEF, "scene.clutter=heavy", "scene.clutter_triangles_per_m2=400"]),
+        cache_dir=None,
     )
     assert free.clutter.stats["gravel_grain_share"] == 1.0
     assert tight.clutter.stats["gravel_grain_share"] < 0.5
@@ -449,3 +473,63 @@ def test_scour_berms_ramp_down_over_the_scour_length():
     assert berm[0] == pytest.approx(top, rel=0.02)
     assert berm[1] == pytest.approx(0.5 * top, rel=0.05)
     assert 0 < berm[2] < 0.05 * top and berm[3] == 0
+
+
+@pytest.fixture(scope="module")
+def source_parts():
+    from auvsim.scene.cable import cable_profile
+    from auvsim.scene.terrain import build_terrain
+
+    route = reference_route(4)
+    sc = load_config(overrides=["scene.clutter=heavy"]).scene
+    terrain = build_terrain(route, sc)
+    return route, terrain, cable_profile(route, terrain, sc, sc.seed), sc
+
+
+def _cell_arrays(cell):
+    return [cell.geom_mesh, cell.geom_pos, cell.geom_quat, cell.geom_radius_m, *(m.vertices for m in cell.meshes)]
+
+
+def test_a_clutter_cell_is_the_same_whatever_was_drawn_before_and_after_eviction(source_parts, monkeypatch):
+    import auvsim.scene.clutter as clutter_mod
+
+    a = clutter_mod.ClutterSource(*source_parts, shallow=False)
+    b = clutter_mod.ClutterSource(*source_parts, shallow=False)
+    assert a.n_cells >= 4
+    first = {c: _cell_arrays(a.cell(c)) for c in (3, 0, 2)}
+    monkeypatch.setattr(clutter_mod, "CELL_CACHE", 1)
+    for c in (2, 0, 3, 0):  # the other order, cells evicted and drawn again
+        got = _cell_arrays(b.cell(c))
+        assert len(got) == len(first[c]) and all(np.array_equal(x, y) for x, y in zip(got, first[c], strict=True))
+    assert b.cells_drawn == 4 and len(b._cells) == 1
+    # Each cell draws its own: neighbours are different draws, not copies.
+    assert not np.array_equal(first[0][1][:10], first[2][1][:10])
+
+
+def test_cell_items_stay_within_reach_of_their_cell_and_gather_keeps_what_reaches_in(source_parts):
+    from auvsim.scene.clutter import CLUTTER_REACH_M, ClutterSource
+
+    src = ClutterSource(*source_parts, shallow=False)
+    for c in range(src.n_cells):
+        lo, hi = src.cell_range_m(c)
+        along = src.cell(c).along_m
+        assert along.min() >= lo - CLUTTER_REACH_M and along.max() <= hi + CLUTTER_REACH_M
+    whole = src.whole()
+    ca = src.terrain.frame.to_cable(whole.geom_centre_xy)[:, 0]
+    lo, hi = src.cell_range_m(1)[0] + 7.0, src.cell_range_m(1)[0] + 19.0
+    part = src.gather(lo, hi)
+    want = np.flatnonzero((ca + whole.geom_radius_m >= lo) & (ca - whole.geom_radius_m <= hi))
+    assert 0 < len(want) < len(ca)
+    np.testing.assert_array_equal(part.geom_pos, whole.geom_pos[want])
+    kinds = {whole.meshes[m].class_id for m in whole.geom_mesh[want]}
+    assert len(kinds) >= 3  # patches and linear features alike
+
+
+def test_the_tracker_senses_the_same_metal_from_lazy_and_whole_clutter(source_parts):
+    from auvsim.scene.clutter import ClutterSource
+    from auvsim.sensors.cable_tracker import metal_points_xy
+
+    src = ClutterSource(*source_parts, shallow=False)
+    lazy = metal_points_xy(src)
+    assert len(lazy) > 0 and src.cells_drawn == 0  # debris only, drawn uncached
+    np.testing.assert_array_equal(lazy, metal_points_xy(src.whole()))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -18,7 +19,8 @@ from auvsim.scene.build import (
     scene_source,
     terrain_texture,
 )
-from auvsim.scene.cable import CableProfile, _cap, chunk_bounds, ring_faces, tube_rings
+from auvsim.scene.cable import CableProfile, chunk_bounds, close_route_ends, ring_faces, tube_rings
+from auvsim.scene.clutter import ClutterSource
 from auvsim.scene.names import VEHICLE_PREFIX
 from auvsim.scene.terrain import TerrainGrid
 
@@ -51,24 +53,11 @@ def cable_chunk_meshes(profile: CableProfile, cfg: SceneConfig, chunk_ids) -> li
         f = ring_faces(i1 - i0 + 1, seg).reshape(-1, 3)
         u = np.repeat(arc[i0 : i1 + 1] / CABLE_TEXTURE_TILE_M, seg)
         tc = [np.column_stack([u, np.tile(v_around, i1 - i0 + 1)])]
-        ends = []
         if idx == 0:
-            ends.append((0, 0, -1.0))
             tc.append(np.array([[arc[0] / CABLE_TEXTURE_TILE_M, 0.0]]))
         if idx == len(bounds) - 1:
-            ends.append((n - 1, (i1 - i0) * seg, 1.0))
             tc.append(np.array([[arc[-1] / CABLE_TEXTURE_TILE_M, 0.0]]))
-        caps_v, caps_n, caps_f = [], [], []
-        for at, ring_first, sign in ends:
-            tan = centre[min(at + 1, n - 1)] - centre[max(at - 1, 0)]
-            dirn = sign * tan / max(np.linalg.norm(tan), 1e-12)
-            caps_f.append(_cap(centre, at, ring_first, seg, dirn, len(v) + len(caps_v)))
-            caps_v.append(centre[at])
-            caps_n.append(dirn)
-        if caps_v:
-            v = np.vstack([v, np.asarray(caps_v)])
-            nrm = np.vstack([nrm, np.asarray(caps_n)])
-            f = np.vstack([f, *caps_f])
+        v, nrm, f = close_route_ends(centre, v, nrm, f, int(idx), len(bounds), i1 - i0, seg)
         out.append(
             (
                 int(idx),
@@ -109,20 +98,16 @@ class TiledScene:
         sc = cfg.scene
         self.cfg = cfg
         # `terrain` / `profile`: already built for this route and scene config (auvsim.scene.shared).
-        self.src = scene_source(route, cfg, clutter=clutter, terrain=terrain, profile=profile)
-        self.route, self.terrain, self.profile, self.clutter = (
-            route,
-            self.src.terrain,
-            self.src.profile,
-            self.src.clutter,
-        )
+        self.src = scene_source(route, cfg, clutter=clutter, terrain=terrain, profile=profile, lazy_clutter=True)
+        self.route, self.terrain, self.profile = route, self.src.terrain, self.src.profile
+        # Lazy: drawn cell by cell where a tile asks (None without clutter). The cable tracker reads its debris.
+        self.clutter: ClutterSource | None = self.src.clutter_source
         self.physics_model, self.physics_data = self.src.physics_model, self.src.physics_data
         self.camera_name = VEHICLE_PREFIX + "camera"
         self.vehicle_body = VEHICLE_PREFIX + "auv"
-        self.terrain_geom = "terrain"
         self.clutter_margin_m = sc.clutter_cull_margin_m
         self.cache_hit = False
-        self.clutter_cache_hit = self.src.clutter_hit
+        self.clutter_cache_hit = False
         self.tile_length_m = float(sc.tile_length_m if tile_length_m is None else tile_length_m)
         self.hysteresis_m = 0.25 * self.tile_length_m
         self.reach_m = cfg.camera.zfar_m + LAMP_REACH_M + self.hysteresis_m
@@ -141,11 +126,6 @@ class TiledScene:
         self._chunk_along[:, 1] = np.maximum(self._chunk_along[:, 1], along[ends] + pad)
         self._chunk_arc = np.column_stack([self.profile.arc_m[starts], self.profile.arc_m[ends]])
         del along
-        if self.clutter is not None and len(self.clutter.geom_mesh):
-            ca = frame.to_cable(self.clutter.geom_centre_xy)[:, 0]
-            self._clutter_along = np.column_stack([ca - self.clutter.geom_radius_m, ca + self.clutter.geom_radius_m])
-        else:
-            self._clutter_along = np.zeros((0, 2))
         self._texture: np.ndarray | None = None
         self._tile: Scene | None = None
         self._tile_index: int | None = None
@@ -207,18 +187,18 @@ class TiledScene:
             self._texture = terrain_texture(self.route, self.cfg.scene)
         cable = cable_chunk_meshes(self.profile, self.cfg.scene, chunks)
         mounds = self._mounds(chunks)
-        clutter_geoms = None
+        whole = self.tile_length_m <= 0
+        src = self.src
         if self.clutter is not None:
-            cl = self._clutter_along
-            clutter_geoms = np.flatnonzero((cl[:, 1] >= lo) & (cl[:, 0] <= hi))
+            # The tile's clutter: the geoms of the cells near it whose cull circle reaches its range.
+            src = dataclasses.replace(src, clutter=self.clutter.whole() if whole else self.clutter.gather(lo, hi))
         self._tile = render_scene(
-            self.src,
+            src,
             cable,
             self._chunk_arc[chunks],
             mounds,
-            clutter_geoms=clutter_geoms,
             texture_rgb=self._texture,
-            relief_along_m=None if self.tile_length_m <= 0 else (lo, hi),
+            along_m=None if whole else (lo, hi),
         )
         self._tile_index = k
         self.rebuilds += 1
@@ -229,8 +209,6 @@ class TiledScene:
 
     def _mounds(self, chunks: np.ndarray) -> list:
         """`scene_mound_meshes` of the given chunks only: the profile's mound and berm zeroed elsewhere."""
-        import dataclasses
-
         p = self.profile
         if p.mound_m is None or not len(chunks):
             return []
@@ -242,6 +220,10 @@ class TiledScene:
         masked = dataclasses.replace(p, mound_m=np.where(keep, p.mound_m, 0.0), berm_m=np.where(keep, berm, 0.0))
         wanted = set(chunks.tolist())
         return [m for m in scene_mound_meshes(masked, self.terrain, self.route, self.cfg.scene) if m[0] in wanted]
+
+    def leaves_tile(self) -> bool:
+        """Whether the next `sync` compiles a new render model: one exists and the camera left its core."""
+        return self._tile is not None and not self._in_core(self._camera_xy())
 
     def ensure_tile(self, xy_enu_m: np.ndarray | None = None) -> Scene:
         """The render model for the camera at `xy_enu_m` (default: where physics has it), rebuilt if it left the tile."""
