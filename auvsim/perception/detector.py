@@ -330,7 +330,7 @@ class OpenCVDetector(_LineDetector):
             th = math.pi * k / n
             c, s = math.cos(th), math.sin(th)
             # Second derivative across a line of direction (c, s), i.e. along its normal (-s, c).
-            r = (s * s) * dxx - (2.0 * s * c) * dxy + (c * c) * dyy
+            r = cv2.scaleAdd(dxy, -2.0 * s * c, cv2.addWeighted(dxx, s * s, dyy, c * c, 0.0))
             if k == 0 or 2 * k == n:  # along an image axis: no warp needed
                 resp.append(cv2.blur(r, (box, 1) if k == 0 else (1, box), borderType=cv2.BORDER_REPLICATE))
                 continue
@@ -348,11 +348,11 @@ class OpenCVDetector(_LineDetector):
         bright = np.full((h, w), -np.inf, np.float32)
         kd, kb = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
         for k in range(n):
-            r, perp = resp[k], np.abs(resp[(k + n // 2) % n])
-            for best, idx, cand in ((dark, kd, r - perp), (bright, kb, -r - perp)):
-                better = cand > best
-                np.copyto(best, cand, where=better)
-                np.copyto(idx, np.uint8(k), where=better)
+            r, perp = resp[k], cv2.absdiff(resp[(k + n // 2) % n], 0.0)
+            for best, idx, cand in ((dark, kd, cv2.subtract(r, perp)), (bright, kb, cv2.subtract(-r, perp))):
+                better = cv2.compare(cand, best, cv2.CMP_GT)
+                cv2.copyTo(cand, better, best)
+                idx[better > 0] = k
         return (dark, kd), (bright, kb)
 
     def detect_line(self, rgb: np.ndarray, altitude_m: float) -> ImageLine | None:
