@@ -658,6 +658,15 @@ class PlannerConfig:
     bearing_chord_m: float = knob(
         15.0, lo=0.1, hi=500.0, doc="improved: shortest chord of the mean that sets a leg's bearing"
     )
+    tracker_fit_m: float = knob(
+        3.0,
+        lo=0.0,
+        hi=50.0,
+        doc="improved, with a cable tracker: along window [m] of the latest cable points (tracker records and "
+        "camera lines, navigation frame) whose fitted curve gives the tracking line's point and bearing on a "
+        "tracker contact; 0 = off: the tracker's point with the map's bearing, which through a buried bend left "
+        "the vehicle lookahead x tan(bearing error) off the cable (1-2 m, outside the camera's swath)",
+    )
     backtrack_to_start: bool = knob(
         True,
         doc="improved: after the first detection more than backtrack_min_gap_m past the route start, track and "
