@@ -335,3 +335,78 @@ def test_the_lazily_built_chain_gives_the_whole_chains_posterior(monkeypatch, le
     assert abs(whole.world_mean_m[-1]) > 0.5  # the tail moved with the observations: the check has something to see
     # The batch re-solve of the same (lazy) graph, tail summary included, gives the same map.
     np.testing.assert_allclose(lazy_m.batch_solve()[0], lazy.world_mean_m, rtol=0, atol=1e-6)
+
+
+# --- graphs whose sigmas span more than Cholesky's 2^12 test (QR solves them) --------------------------------------
+
+
+def _pure_offset_prior(length_m: float, offset_sigma_m: float) -> PriorMap:
+    """A straight prior stating a route-common offset only (the paper's literal displacement: local sigma 0)."""
+    x = np.arange(0.0, length_m + 1e-9, 1.0)
+    pts = np.column_stack([x, np.zeros_like(x)])
+    sigma = np.full(len(x), offset_sigma_m)
+    frame = CableFrame((0.0, 0.0), 0.0)
+    return PriorMap(pts, sigma, frame, "low", 0.0, 3.0 * offset_sigma_m, offset_sigma_m, np.zeros(len(x)), length_m)
+
+
+@pytest.mark.parametrize("offset_sigma_m", [0.5, 25.8])
+def test_a_pure_offset_prior_maps_and_one_sighting_moves_the_whole_route(offset_sigma_m):
+    """A prior whose only error is a common lateral offset (local sigma 0, the paper's displacement; GTSAM's
+    Cholesky called it indeterminate at s0): the mapper builds, and one sighting 0.8 offset sigmas off the
+    prior moves every station by the same amount, with the band there shrunk to about the detection's."""
+    m = CableMapper(_pure_offset_prior(100.0, offset_sigma_m), _cfg())
+    y = 0.8 * offset_sigma_m
+    nav = _nav(50.0, y, 0.0, sigma=0.01)
+    m.add_observation(_obs([[50.0, y]], nav, det_sigma=0.01), nav)
+    post = m.update(nav)
+    np.testing.assert_allclose(post.world_mean_m, y, rtol=0, atol=0.02 * offset_sigma_m)
+    assert post.normal_sigma_m[0] < 0.1 * offset_sigma_m
+
+
+@pytest.mark.parametrize(("path", "level"), [(1, "low"), (4, "high")])
+def test_the_paper_models_pure_offset_prior_of_a_reference_route_builds_and_updates(path, level):
+    """`displacement.rotation_end_offset_frac=0 shape_error_frac=0` (both accepted) on a reference route: the prior
+    is the truth shifted by 30-90 % of U only; it crashed every mission in CableMapper.__init__ before."""
+    from auvsim.routes import make_prior, route_from_config
+
+    cfg = load_config(
+        None,
+        [
+            f"route.path={path}",
+            f"displacement.level={level}",
+            "displacement.rotation_end_offset_frac=0",
+            "displacement.shape_error_frac=0",
+        ],
+    )
+    prior = make_prior(route_from_config(cfg.route), cfg.displacement, seed=0)
+    assert np.all(prior.local_sigma_m == 0.0)
+    m = CableMapper(prior, cfg.mapper)
+    a0 = float(m.along_m[len(m.along_m) // 2])
+    p = m.frame.to_world(np.array([[a0, float(m.prior_normal_m[len(m.along_m) // 2]) + 1.0]]))[0]
+    nav = _nav(float(p[0]), float(p[1]), 0.0, sigma=0.05)
+    m.add_observation(_obs([p], nav), nav)
+    post = m.update(nav)
+    assert np.all(np.isfinite(post.world_mean_m)) and np.all(np.isfinite(post.normal_sigma_m))
+    assert np.median(post.world_mean_m - m.prior_normal_m) == pytest.approx(1.0, abs=0.1)
+
+
+def test_one_pose_per_frame_of_a_vehicle_slowing_to_a_stop_does_not_crash():
+    """`pose_spacing_m=0` (one pose per frame): frames 29, 17, 6, 2.4 and 1.4 cm of travel apart (a vehicle
+    slowing over a deep-route cable, path 1 medium) join poses by links of ~0.1 mm beside a 2.6 m navigation
+    sigma and a 25.8 m offset; GTSAM's Cholesky called a cable node indeterminate there. The map follows the
+    sightings and every bound stays finite."""
+    x = np.arange(0.0, 100.0 + 1e-9, 1.0)
+    pts = np.column_stack([x, np.zeros_like(x)])
+    local = np.full(len(x), 1.63)
+    prior = PriorMap(pts, np.hypot(25.8, local), CableFrame((0.0, 0.0), 0.0), "medium", 0.0, 77.5, 25.8, local, 19.3)
+    m = CableMapper(prior, _cfg(pose_spacing_m=0.0))
+    dist, along = 530.0, 40.0
+    for step_m in (0.5, 0.29, 0.17, 0.064, 0.024, 0.014, 0.005, 0.0):
+        dist += step_m
+        along += step_m
+        nav = _nav(along, 30.0, dist, sigma=2.65)
+        m.add_observation(_obs([[along + d, 31.0] for d in (-0.6, 0.0, 0.6)], nav, det_sigma=0.03), nav)
+    post = m.update(nav)
+    assert m.n_poses == 8
+    assert np.all(np.isfinite(post.relative_sigma_m)) and np.all(np.isfinite(post.normal_sigma_m))
+    assert post.world_mean_m[int(along)] == pytest.approx(31.0, abs=3.0)

@@ -111,6 +111,7 @@ _PIN_SIGMA_M = 1e-3  # along coordinate of a cable node: fixed to its station
 _TANGENT_SIGMA_M = 100.0  # along the cable tangent a featureless detection carries no information
 _MIN_VAR_M2 = 1e-8
 _MIN_WEIGHT = 1e-6
+_QR = type(gtsam.ISAM2Params().factorization).QR  # the enum is not exported under a name of its own
 _BUILD_CHUNK_NODES = 2000  # prior nodes per ISAM2 update while the graph is built
 _CHAIN_AHEAD_NODES = 200  # prior nodes built beyond the furthest observed station
 
@@ -256,6 +257,13 @@ class CableMapper:
         params = gtsam.ISAM2Params()
         # Linear-Gaussian graph (robust weights applied at insertion): nothing to relinearise.
         params.enableRelinearization = False
+        # QR, not GTSAM's default Cholesky: Cholesky's elimination (gtsam/base/cholesky.cpp, choleskyPartial)
+        # declares a clique "indeterminate" when consecutive diagonal entries of its R differ by 2^12 or more,
+        # and this graph legitimately spans that: relative links of 0.1 mm (a pure-offset prior's local
+        # error, frames of a slowing vehicle one pose apart) beside an absolute sigma of 25 m. QR factors the
+        # whitened Jacobian itself (condition number sqrt of the Hessian's), has no such test, and gives the
+        # same estimate where Cholesky succeeds (to rounding).
+        params.factorization = _QR
         self.isam = gtsam.ISAM2(params)
         self.all_factors = gtsam.NonlinearFactorGraph()  # kept for the batch comparison
         self._initial = gtsam.Values()
@@ -798,7 +806,9 @@ class CableMapper:
         t0 = time.perf_counter()
         graph = gtsam.NonlinearFactorGraph(self.all_factors)
         graph.push_back(self._s_graph)
-        lm = gtsam.LevenbergMarquardtOptimizer(graph, self._initial, gtsam.LevenbergMarquardtParams())
+        lm_params = gtsam.LevenbergMarquardtParams()
+        lm_params.setLinearSolverType("MULTIFRONTAL_QR")  # as the ISAM2 solve: Cholesky rejects this graph's range
+        lm = gtsam.LevenbergMarquardtOptimizer(graph, self._initial, lm_params)
         est = lm.optimize()
         pts = gtsam.utilities.extractPoint2(est)  # key order: c_0.., d0, s0, v_0..
         nb = self.n_built
