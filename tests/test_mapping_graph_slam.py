@@ -361,6 +361,8 @@ def test_a_pure_offset_prior_maps_and_one_sighting_moves_the_whole_route(offset_
     post = m.update(nav)
     np.testing.assert_allclose(post.world_mean_m, y, rtol=0, atol=0.02 * offset_sigma_m)
     assert post.normal_sigma_m[0] < 0.1 * offset_sigma_m
+    # The batch re-solve of the same graph (the baseline ISAM2 is compared with) solves it too, to the same map.
+    np.testing.assert_allclose(m.batch_solve()[0], post.world_mean_m, rtol=0, atol=1e-3 * offset_sigma_m)
 
 
 @pytest.mark.parametrize(("path", "level"), [(1, "low"), (4, "high")])

@@ -806,9 +806,7 @@ class CableMapper:
         t0 = time.perf_counter()
         graph = gtsam.NonlinearFactorGraph(self.all_factors)
         graph.push_back(self._s_graph)
-        lm_params = gtsam.LevenbergMarquardtParams()
-        lm_params.setLinearSolverType("MULTIFRONTAL_QR")  # as the ISAM2 solve: Cholesky rejects this graph's range
-        lm = gtsam.LevenbergMarquardtOptimizer(graph, self._initial, lm_params)
+        lm = gtsam.LevenbergMarquardtOptimizer(graph, self._initial, gtsam.LevenbergMarquardtParams())
         est = lm.optimize()
         pts = gtsam.utilities.extractPoint2(est)  # key order: c_0.., d0, s0, v_0..
         nb = self.n_built
