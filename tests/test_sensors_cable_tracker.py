@@ -2,8 +2,6 @@
 
 import csv
 import json
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -12,7 +10,7 @@ import pytest
 from auvsim.config import Config, TrackerConfig, load_config
 from auvsim.mapping import CableMapper
 from auvsim.mission import run_mission
-from auvsim.routes import PriorMap
+from auvsim.routes import PriorMap, route_from_config
 from auvsim.sensors import BurialDepthMap, CableTracker, table_errors_m, tracker_detection
 from auvsim.sensors.cable_tracker import (
     LATERAL_ERROR_M,
@@ -262,6 +260,19 @@ def test_tracker_keeps_tracking_through_burial_and_maps_the_cover(tracked):
     assert np.median(err) < 0.2
 
 
+def test_in_tracker_mode_the_vehicle_stays_over_the_buried_cable(tracked, tracker_route):
+    res, out = tracked
+    rows = list(csv.DictReader((out / "trajectory.csv").open()))
+    xy = np.array([[float(r["true_x_m"]), float(r["true_y_m"])] for r in rows])
+    on_tracker = np.array([r["mode"] == "tracker" for r in rows])
+    cable_xy = route_from_config(_cfg(tracker_route).route).points_enu_m[:, :2]
+    off_m = np.min(np.linalg.norm(xy[on_tracker, None, :] - cable_xy[None], axis=2), axis=1)
+    # Within half the camera's swath (1.7 m footprint) the whole way: the camera sees the cable where it emerges.
+    assert on_tracker.sum() > 10 and off_m.max() < 0.5
+    # Eq. (3) starts at the first find by either sensor; the camera-start variant is reported beside it.
+    assert 0.0 < res["efficiency_from_camera_find_frac"] <= 1.0
+
+
 def test_tracker_only_ignores_the_camera_but_still_scores_it(tracker_route):
     res = run_mission(_cfg(tracker_route, "tracker.use=tracker_only"))
     assert res["n_observations"] == 0  # no camera detection reached the autonomy
@@ -271,6 +282,7 @@ def test_tracker_only_ignores_the_camera_but_still_scores_it(tracker_route):
 def test_camera_only_has_no_tracker_metrics(tracker_route):
     res = run_mission(_cfg(tracker_route))
     assert "tracker_records" not in res and res["buried_within_0p5m_relative_frac"] is not None
+    assert res["efficiency_from_camera_find_frac"] == res["observation_efficiency"]  # no tracker: the same start
 
 
 @pytest.mark.parametrize(
@@ -282,14 +294,14 @@ def test_camera_only_has_no_tracker_metrics(tracker_route):
         ("tracker.rate_hz=2.5", "tracker.rate_hz"),
     ],
 )
-def test_bad_tracker_parameters_are_one_line_errors(tracker_route, tmp_path, setting, field):
-    cmd = [sys.executable, "-m", "auvsim", "run", "--set", f"route.file={json.dumps(str(tracker_route))}"]
+def test_bad_tracker_parameters_are_one_line_errors(auvsim_cli, tracker_route, tmp_path, setting, field):
+    cmd = ["run", "--set", f"route.file={json.dumps(str(tracker_route))}"]
     cmd += ["--set", "route.initial_uncertainty_m=1.5", "--set", "run.time_limit_s=2", "--set", "tracker.use=both"]
     cmd += ["--set", setting, "--json", "--out", str(tmp_path / "run")]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert p.returncode == 2, p.stderr
-    lines = [ln for ln in p.stderr.strip().splitlines() if ln]
-    assert len(lines) == 1 and field in lines[0] and "Traceback" not in p.stderr
+    rc, err = auvsim_cli(cmd)
+    assert rc == 2, err
+    lines = [ln for ln in err.strip().splitlines() if ln]
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in err
 
 
 def test_an_oracle_mission_with_a_tracker_builds_the_clutter_it_can_feel(tracker_route):
@@ -299,3 +311,15 @@ def test_an_oracle_mission_with_a_tracker_builds_the_clutter_it_can_feel(tracker
     assert not m.render and m.scene.clutter is not None
     metal = metal_points_xy(m.scene.clutter)
     assert (m.tracker_rig.tracker._metal_tree is not None) == (len(metal) > 0)
+
+
+@pytest.mark.slow
+def test_on_path_1_high_the_tracker_costs_the_improved_planner_no_eq3():
+    # Trial 4 is where tracking a record's point on the map's bearing lost 9.8 m of the re-emerging cable
+    # (eq. 3 82.6 % against 100 % camera only): the vehicle left a buried bend 1.9 m off the cable.
+    base = ["planner.kind=improved", "detector.kind=oracle", "scene.clutter=typical", "route.path=1"]
+    base += ["displacement.level=high", "displacement.trial=4"]
+    camera = run_mission(load_config(None, [*base, "tracker.use=off"]))
+    both = run_mission(load_config(None, [*base, "tracker.use=both"]))
+    assert both["observation_efficiency"] >= camera["observation_efficiency"] - 1e-9
+    assert both["observation_efficiency"] > 0.99
