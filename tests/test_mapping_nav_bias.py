@@ -120,8 +120,8 @@ def test_repeated_crossings_make_the_heading_bias_converge_to_the_injected_one()
     prior_sigma = bias_prior_sigmas(DRIFT_FRAC, 0.5)[0]
     assert beta[0] == pytest.approx(b_true, abs=0.2 * b_true)
     assert sigma[0] < 0.3 * prior_sigma
-    # The scale has no column in heading mode: it stays at its prior.
-    assert beta[1] == 0.0 and sigma[1] == pytest.approx(bias_prior_sigmas(DRIFT_FRAC, 0.5)[1])
+    # The scale has no column in heading mode: it stays at its prior (to the solver's rounding).
+    assert beta[1] == pytest.approx(0.0, abs=1e-12) and sigma[1] == pytest.approx(bias_prior_sigmas(DRIFT_FRAC, 0.5)[1])
     # Navigation corrected: the end error far below dead reckoning's (about b * 400 m = 3 m).
     assert dr[-1] > 2.5
     assert fixed[-1] < 0.3 * dr[-1]
@@ -171,7 +171,7 @@ def test_dvl_scale_is_observable_only_where_the_track_turns_across_the_cable_fra
         _fly_along(m, path, 0.0, s_true)
         rng_est.append(m.nav_bias)
     (beta_h, _), (beta_hd, sig_hd) = rng_est
-    assert beta_h[1] == 0.0
+    assert beta_h[1] == pytest.approx(0.0, abs=1e-12)  # no scale column in heading mode: rounding only
     assert beta_hd[1] == pytest.approx(s_true, abs=0.4 * s_true)
     assert sig_hd[1] < 0.5 * bias_prior_sigmas(DRIFT_FRAC, 0.5)[1]
 
