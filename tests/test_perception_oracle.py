@@ -275,8 +275,8 @@ def test_a_segment_with_one_visible_end_counts_where_its_exposure_reaches_the_th
     assert spike.visible_length_m(pose())[0] == pytest.approx(2 * 0.075, abs=1e-6)
 
 
-def test_the_footprint_is_cut_at_the_cable_axis_height_not_the_seabed():
-    # The cable's axis 0.5 m above the seabed: the camera sees 1.5 / 2 of the across-track width there.
+def test_the_footprint_is_cut_at_the_cable_top_height_not_the_seabed():
+    # The cable's top 0.5 m above the seabed: the camera sees 1.5 / 2 of the across-track width there.
     route = line_route((0.3, -10.0), (0.3, 10.0))
     axis_z = np.full(len(route.arc_m), 0.5)
     raised = OracleDetector(route, INTR, DetectorConfig(), None, axis_z)
@@ -288,6 +288,9 @@ def test_the_footprint_is_cut_at_the_cable_axis_height_not_the_seabed():
     assert np.abs(det.observation.points_enu_m[:, 1]).max() > ACROSS_M / 2 * 0.75 + 0.1
     flat = OracleDetector(route, INTR, DetectorConfig(), None, np.zeros(len(route.arc_m)))
     assert flat.visible_length_m(pose())[0] == pytest.approx(ACROSS_M, rel=1e-9)
+    # A 0.1 m tube shows 0.1 m of axis beyond either edge (its silhouette reaches into the image).
+    thick = OracleDetector(route, INTR, DetectorConfig(), None, axis_z, 0.1)
+    assert thick.visible_length_m(pose())[0] == pytest.approx(ACROSS_M * (ALT_M - 0.5) / ALT_M + 0.2, rel=1e-9)
 
 
 def test_a_falling_exposure_is_seen_up_to_where_it_drops_below_the_threshold():

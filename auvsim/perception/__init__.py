@@ -35,10 +35,10 @@ def make_detector(cfg: Config, route: Route, intr: Intrinsics, scene: Any = None
     if cfg.detector.kind == "oracle":
         exposure = getattr(scene, "cable_exposure", None) if scene is not None else None
         profile = getattr(scene, "profile", None) if scene is not None else None
-        top_z = None
+        top_z, r = None, 0.5 * cfg.scene.cable_diameter_m
         if profile is not None and len(profile.arc_m) == len(route.arc_m):
-            top_z = profile.centre_enu_m[:, 2] + 0.5 * cfg.scene.cable_diameter_m
-        return OracleDetector(route, intr, cfg.detector, exposure, top_z)
+            top_z = profile.centre_enu_m[:, 2] + r
+        return OracleDetector(route, intr, cfg.detector, exposure, top_z, r)
     cls = EdgePairDetector if cfg.detector.opencv_pipeline == "edge_pair" else OpenCVDetector
     return cls(intr, cfg.detector, cfg.scene.cable_diameter_m, seed=cfg.run.seed)
 

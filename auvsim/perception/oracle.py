@@ -29,7 +29,8 @@ class OracleDetector:
         intr: Intrinsics,
         cfg: DetectorConfig,
         exposure: ExposureFn | None = None,
-        cable_axis_z_m: np.ndarray | None = None,
+        cable_top_z_m: np.ndarray | None = None,
+        cable_radius_m: float = 0.0,
     ) -> None:
         self.intr = intr
         self.cfg = cfg
@@ -38,8 +39,12 @@ class OracleDetector:
         self._exposure = None if exposure is None else np.asarray(exposure(route.arc_m), float)
         self._visible = visible_cable(route, None) if self._exposure is None else self._exposure >= self._threshold
         self._spacing_m = route.spacing_m
-        # The tube is widest at its axis, so that is where the image edge cuts its silhouette (not the seabed).
-        self._axis_z = None if cable_axis_z_m is None else np.asarray(cable_axis_z_m, float)
+        # The render sees the tube's top, up to a diameter over the bed, and its silhouette a radius beside the axis:
+        # the footprint on the plane of the tops grown by the radius. (The exact silhouette, at the axis height and
+        # r / cos of each edge plane's tilt out, agreed less with the render's pixel-centre sampling: 198 vs 199
+        # of 200 frames with ripples, 199 vs 200 without; experiments/oraclefix/repro_agreement.py.)
+        self._top_z = None if cable_top_z_m is None else np.asarray(cable_top_z_m, float)
+        self._pad_m = float(cable_radius_m) if cable_top_z_m is not None else 0.0
         # Samples near the footprint come from a k-d tree: a scan of every sample per frame grows with the route.
         self._tree = cKDTree(self._xyz[:, :2])
         # Most frames see no visible cable: the cells of the visible samples rule that out before the tree query.
@@ -48,8 +53,9 @@ class OracleDetector:
     def visible_length_m(self, pose: CameraPose) -> tuple[float, np.ndarray]:
         """Exact length of visible cable inside the footprint (segments clipped to it) and the clipped midpoints.
 
-        With the cable's axis heights the footprint is the image's on the plane of the clipped samples' mean axis
-        height (where the render's image edge cuts the tube), else on the flat seabed at the pose's altitude.
+        With the cable's top heights the footprint is the image's on the plane of the clipped samples' mean top,
+        grown by the cable radius (the tube's silhouette beside its axis), else on the flat seabed at the pose's
+        altitude.
         With the scene's exposure a segment with one visible end counts where its interpolated exposure reaches
         the threshold (the rippled bed makes such crossings short and frequent); without it, both ends must be.
         """
@@ -87,17 +93,17 @@ class OracleDetector:
         if len(seg) == 0:
             return 0.0, np.zeros((0, 2)), None
         z_plane = None
-        if self._axis_z is not None:
-            z_plane = float(np.mean(self._axis_z[np.concatenate([seg, seg + 1])]))
-            at_axis = CameraPose(pose.position_enu_m, pose.R_world_cam, float(pose.position_enu_m[2]) - z_plane)
-            quad = footprint_quad(at_axis, self.intr)
+        if self._top_z is not None:
+            z_plane = float(np.mean(self._top_z[np.concatenate([seg, seg + 1])]))
+            at_top = CameraPose(pose.position_enu_m, pose.R_world_cam, float(pose.position_enu_m[2]) - z_plane)
+            quad = footprint_quad(at_top, self.intr)
             if _signed_area(quad) < 0:
                 quad = quad[::-1]
         p0, d = xy[seg], xy[seg + 1] - xy[seg]
         for k in range(4):
             a, b = quad[k], quad[(k + 1) % 4]
             n = np.array([-(b - a)[1], (b - a)[0]])  # inward for a counter-clockwise quad
-            f0 = (p0 - a) @ n
+            f0 = (p0 - a) @ n + self._pad_m * float(np.hypot(*n))
             fd = d @ n
             with np.errstate(divide="ignore", invalid="ignore"):
                 t = -f0 / fd
