@@ -256,7 +256,10 @@ def test_same_seed_identical_files_with_two_workers(dataset, tmp_path):
     assert _files(out) == _files(dataset)
 
 
-def test_interrupted_run_resumes_to_the_same_result(dataset, tmp_path):
+# The two-worker resume costs two worker start-ups and scene builds (~+40 s on the loaded 2-core machine against
+# the one-process resume): -m slow. Its workers are spawned here (this process has opened GL).
+@pytest.mark.parametrize("workers", [1, pytest.param(2, marks=pytest.mark.slow)])
+def test_interrupted_run_resumes_to_the_same_result(dataset, tmp_path, workers):
     out = tmp_path / "c"
     s = _settings(out)
     # Route 1 has 7 frames (shards 0 and 1); the limit stops 3 frames into route 2's first shard.
@@ -270,9 +273,37 @@ def test_interrupted_run_resumes_to_the_same_result(dataset, tmp_path):
     rec1 = json.loads(lines[1])
     (out / rec1["files"]["image"]).unlink()
     (out / "train" / "images" / ".0000099.png.tmp").write_bytes(b"junk")
-    second = generate_dataset(s, progress=False)
+    # workers=2: the damaged partial shard and the fresh ones go to worker processes that rendered nothing before.
+    second = generate_dataset(s, workers=workers, progress=False)
     assert second["complete"] and second["rendered"] == 20 - 8
-    assert _files(out) == _files(dataset)
+    got, want = _files(out), _files(dataset)
+    assert sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k)) == []
+
+
+def test_a_frame_is_the_same_whatever_its_context_rendered_before(dataset):
+    # A worker keeps its scene between shards and renders any subset of a shard (a resume): frames must not
+    # depend on what the context drew before (lazy relief / clutter cells, culling, textures, lamps, noise).
+    from auvsim.dataset.generate import build_context, frame_randomization, render_frame, route_poses
+    from auvsim.dataset.shards import plan_shards
+
+    s = _settings(dataset)
+    jobs = {j.shard: j for j in plan_shards(s)}
+    job, other = jobs[2], jobs[3]  # route 2: shard 3's frames first, then shard 2's backwards
+    assert (job.route, job.cable_diameter_m, job.clutter) == (other.route, other.cable_diameter_m, other.clutter)
+    ctx = build_context(s.config, job.route, job.cable_diameter_m, s.seed, job.clutter or None)
+    try:
+        poses = route_poses(ctx.cfg, ctx.route, job.route_frames, s.seed)
+        order = [(other, other.start + other.count - 1)] + [
+            (job, i) for i in range(job.start + job.count - 1, job.start, -1)
+        ]
+        for j, index in order:
+            fr = frame_randomization(s.seed, index, s.ranges, len(ctx.base_lamps))
+            pose = poses[j.route_offset + index - j.start]
+            res = render_frame(ctx, pose, fr, index=index, split=j.split, shard=j.shard, depth=s.depth)
+            bad = [rel for rel, data in res.files.items() if (dataset / rel).read_bytes() != data]
+            assert bad == [], (index, bad)
+    finally:
+        ctx.close()
 
 
 def test_other_seed_differs_and_resume_refuses_other_settings(dataset, tmp_path):
