@@ -410,6 +410,16 @@ class DetectorConfig:
         1.0, lo=0.0, hi=100.0, doc="opencv ridge: largest brightness difference of the two sides, in band contrasts"
     )
     ridge_candidates: int = knob(6, lo=1, hi=200, doc="opencv ridge: longest Hough segments verified per polarity")
+    ridge_along_widths: float = knob(
+        2.0,
+        lo=0.0,
+        hi=20.0,
+        doc="opencv ridge: along-line support of the oriented ridge filter and of each verification profile, "
+        "Gaussian sigma in expected cable widths (0: the isotropic Hessian and single-sample profiles of before)",
+    )
+    ridge_orientations: int = knob(
+        8, lo=4, hi=64, doc="opencv ridge: orientations of the oriented filter bank over 180 deg"
+    )
     gate_angle_deg: float = knob(25.0, lo=0.1, hi=90.0, doc="temporal gating: largest heading change between frames")
     gate_lateral_m: float = knob(0.5, lo=0.01, hi=100.0, doc="temporal gating: largest lateral jump between frames")
     gate_frames: int = knob(3, lo=1, hi=1000, doc="temporal gating: frames after which an old track no longer gates")
@@ -647,6 +657,15 @@ class PlannerConfig:
     )
     bearing_chord_m: float = knob(
         15.0, lo=0.1, hi=500.0, doc="improved: shortest chord of the mean that sets a leg's bearing"
+    )
+    tracker_fit_m: float = knob(
+        3.0,
+        lo=0.0,
+        hi=50.0,
+        doc="improved, with a cable tracker: along window [m] of the latest cable points (tracker records and "
+        "camera lines, navigation frame) whose fitted curve gives the tracking line's point and bearing on a "
+        "tracker contact; 0 = off: the tracker's point with the map's bearing, which through a buried bend left "
+        "the vehicle lookahead x tan(bearing error) off the cable (1-2 m, outside the camera's swath)",
     )
     backtrack_to_start: bool = knob(
         True,
