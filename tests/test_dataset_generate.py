@@ -249,6 +249,7 @@ def test_shards_randomise_clutter_presets_and_cable_looks(dataset):
     assert any(r["randomization"]["fouling"] == 0 for r in recs)
 
 
+@pytest.mark.slow  # ~20 s; the default suite checks 2-worker identity in test_dataset_shards (forked workers) and frame-context independence here
 def test_same_seed_identical_files_with_two_workers(dataset, tmp_path):
     out = tmp_path / "b"
     res = generate_dataset(_settings(out), workers=2, progress=False)
