@@ -143,7 +143,9 @@ def test_visible_fraction_falls_across_a_transition_zone(scenes, seg_renderers):
     assert counts[2] == 0
     t = load_config().scene.transition_length_m
     zone = np.linspace(a - 0.5 * t - 0.1, a + 0.5 * t + 0.1, 101)
-    e = s.cable_exposure(zone)
+    # The burial bookkeeping ramps 1 -> 0; the scene's exposure also follows the ripples (test_scene_exposure.py):
+    # just past the zone, before the cover deepens, a trough still bares the cable.
+    e = np.interp(zone, s.profile.arc_m, s.profile.exposure)
     assert e[0] == pytest.approx(1.0) and e[-1] == pytest.approx(0.0)
     assert e[:50].mean() > e[51:].mean()
     assert 0.0 < e[50] < 1.0  # half-sunk at the interval boundary

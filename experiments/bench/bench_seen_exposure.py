@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numpy as np
@@ -14,6 +15,7 @@ from auvsim.seabed import Seabed
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__).parse_args()
     s = np.linspace(0.0, 10_000.0, 201)
     pts = resample_polyline(np.column_stack([s, 30.0 * np.sin(s / 800.0), np.zeros_like(s)]), 0.1)
     route = Route("meander_10km", pts, np.array([[2000.0, 2600.0], [7000.0, 7100.0]]), 775.0, 3.0, seabed=Seabed(1))
