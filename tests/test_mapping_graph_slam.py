@@ -500,3 +500,22 @@ def test_a_prior_stating_no_rotation_gets_the_configured_fraction_of_its_sigma_o
     m = CableMapper(prior, _cfg(prior_registration="rigid", prior_rotation_sigma_frac=2.0))
     assert m._rotation_sigma_rad == pytest.approx(2.0 * 3.0 / 100.0, rel=1e-12)
     assert m._along_sigma_m == pytest.approx(3.0)  # prior_along_sigma_frac 1: isotropic
+
+
+def test_auto_factorization_takes_qr_only_for_stiff_graphs_and_cholesky_would_crash_there():
+    """`mapper.factorization=auto`: the reference routes' default priors keep Cholesky (2x faster with tracker
+    factors; their chain links are >= 1.8 % of the offset sigma), a pure-offset prior or one pose per frame gets
+    QR; forcing Cholesky on the pure-offset prior is GTSAM's 'indeterminate' failure the switch exists for."""
+    from auvsim.mapping.graph_slam import _use_qr
+
+    base = _cfg()
+    assert not _use_qr(base, 0.48, 25.8)  # path 3's default prior: chain link 0.48 m, offset 25.8 m
+    assert _use_qr(base, 1e-4, 25.8)  # pure offset: links floored at 0.1 mm
+    assert _use_qr(dataclasses.replace(base, pose_spacing_m=0.0), 0.48, 25.8)
+    assert _use_qr(dataclasses.replace(base, factorization="qr"), 0.48, 25.8)
+    assert not _use_qr(dataclasses.replace(base, factorization="cholesky"), 1e-4, 25.8)
+    with pytest.raises(RuntimeError, match=r"[Ii]ndetermina(n)?te?"):
+        m = CableMapper(_pure_offset_prior(100.0, 25.8), dataclasses.replace(base, factorization="cholesky"))
+        nav = _nav(50.0, 20.0, 0.0, sigma=0.01)
+        m.add_observation(_obs([[50.0, 20.0]], nav, det_sigma=0.01), nav)
+        m.update(nav)

@@ -432,6 +432,12 @@ class MapperConfig:
     node_spacing_m: float = knob(1.0, lo=0.05, hi=50.0)
     robust_loss: str = knob("huber", choices=("none", "huber", "cauchy"))
     robust_k: float = knob(2.0, lo=0.1, hi=100.0, doc="robust kernel width in sigmas")
+    factorization: str = knob(
+        "auto",
+        choices=("auto", "cholesky", "qr"),
+        doc="ISAM2 elimination: auto = QR only where the graph is ill-conditioned (poses under 0.5 m apart, or a "
+        "prior chain link under 2e-3 of the offset sigma), Cholesky otherwise (about 2x faster with tracker factors)",
+    )
     tracker_robust_loss: str = knob(
         "cauchy",
         choices=("none", "huber", "cauchy"),

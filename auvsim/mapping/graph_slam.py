@@ -181,6 +181,13 @@ def _prior_error_split(
     return shared, np.maximum(prior_sigma_m**2 - shared**2, _MIN_VAR_M2), float(cfg.prior_correlation_m)
 
 
+def _use_qr(cfg: MapperConfig, chain_sigma_m: float, shared_sigma_m: float) -> bool:
+    """QR elimination where Cholesky's 2^12 diagonal-ratio test can fire (see CableMapper.__init__)."""
+    if cfg.factorization != "auto":
+        return cfg.factorization == "qr"
+    return cfg.pose_spacing_m < 0.5 or chain_sigma_m < 2e-3 * shared_sigma_m
+
+
 @dataclass
 class UpdateInfo:
     """What one `update` did (decomposed timings for benchmarks and logs)."""
@@ -261,13 +268,14 @@ class CableMapper:
         params = gtsam.ISAM2Params()
         # Linear-Gaussian graph (robust weights applied at insertion): nothing to relinearise.
         params.enableRelinearization = False
-        # QR, not GTSAM's default Cholesky: Cholesky's elimination (gtsam/base/cholesky.cpp, choleskyPartial)
-        # declares a clique "indeterminate" when consecutive diagonal entries of its R differ by 2^12 or more,
-        # and this graph legitimately spans that: relative links of 0.1 mm (a pure-offset prior's local
-        # error, frames of a slowing vehicle one pose apart) beside an absolute sigma of 25 m. QR factors the
-        # whitened Jacobian itself (condition number sqrt of the Hessian's), has no such test, and gives the
-        # same estimate where Cholesky succeeds (to rounding).
-        params.factorization = _QR
+        # GTSAM's Cholesky (gtsam/base/cholesky.cpp, choleskyPartial) declares a clique "indeterminate" when
+        # consecutive diagonal entries of its R differ by 2^12 or more, and some graphs legitimately span that:
+        # relative links of 0.1 mm (a pure-offset prior's local error, frames of a slowing vehicle one pose
+        # apart) beside an absolute sigma of 25 m. QR factors the whitened Jacobian itself (condition number
+        # sqrt of the Hessian's), has no such test and gives the same estimate to rounding, but doubles the
+        # p95 update with 10 Hz tracker factors; so `auto` takes it only where the graph can be that stiff.
+        if _use_qr(self.cfg, chain_sigma, self.shared_sigma_m):
+            params.factorization = _QR
         self.isam = gtsam.ISAM2(params)
         self.all_factors = gtsam.NonlinearFactorGraph()  # kept for the batch comparison
         self._initial = gtsam.Values()
