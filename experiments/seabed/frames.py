@@ -70,7 +70,7 @@ def main() -> None:
                     stem = f"{water}_{alt:g}m_{name}"
                     cv2.imwrite(str(out / f"{stem}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
                     if water == args.water.split(",")[0]:
-                        gl, depth = cam.render_raw(scene.data)
+                        gl, _depth = cam.render_raw(scene.data)
                         cv2.imwrite(str(out / f"gl_{alt:g}m_{name}.png"), cv2.cvtColor(gl, cv2.COLOR_RGB2BGR))
                 print(stem, "cable px", got["labels"].visible_px)
 
