@@ -59,18 +59,10 @@ def test_terrain_spacing_stops_growing_with_route_length_beyond_the_budget_lengt
     assert t_long.shape[0] > 5 * t_mid.shape[0]  # the long grid holds its length in rows, not coarser cells
 
 
-def test_bad_terrain_budget_length_is_a_one_line_error():
-    import subprocess
-    import sys
-
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", "scene.terrain_budget_length_m=0"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
+def test_bad_terrain_budget_length_is_a_one_line_error(auvsim_cli):
+    rc, err = auvsim_cli(["routes", "--set", "scene.terrain_budget_length_m=0"])
+    assert rc == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and "scene.terrain_budget_length_m" in lines[0] and "0" in lines[0]
 
 

@@ -180,18 +180,10 @@ def test_oracle_mission_never_compiles_a_render_model(short_route_sets):
     assert not m.scene.has_render_model
 
 
-def test_bad_tile_length_is_a_one_line_error():
-    import subprocess
-    import sys
-
-    proc = subprocess.run(
-        [sys.executable, "-m", "auvsim", "routes", "--set", "scene.tile_length_m=-5"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
+def test_bad_tile_length_is_a_one_line_error(auvsim_cli):
+    rc, err = auvsim_cli(["routes", "--set", "scene.tile_length_m=-5"])
+    assert rc == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and "scene.tile_length_m" in lines[0]
 
 
